@@ -1,0 +1,24 @@
+# The two commands: `make demo` (the main job) and `make test` (the whole suite).
+VENV ?= .venv
+PY := $(VENV)/bin/python
+export MUJOCO_GL ?= egl
+
+.PHONY: demo test setup lint bench
+
+$(VENV)/.installed: pyproject.toml scripts/setup.sh
+	@VENV=$(VENV) scripts/setup.sh
+
+setup: $(VENV)/.installed
+
+demo: $(VENV)/.installed
+	$(VENV)/bin/intentreact demo
+
+test: $(VENV)/.installed
+	$(PY) -m pytest tests -q
+
+lint: $(VENV)/.installed
+	$(VENV)/bin/ruff check shared services tests bench
+	$(VENV)/bin/ruff format --check shared services tests bench
+
+bench: $(VENV)/.installed
+	$(PY) bench/transport.py

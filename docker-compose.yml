@@ -1,0 +1,57 @@
+# IntentReact on one robot: a Zenoh router plus one container per service (client mode).
+# `intentreact up` reads this file too (services, commands, environment), so local runs and
+# deployments cannot drift. All configuration is environment only.
+x-service: &service
+  image: intentreact:0.1.0
+  build: .
+  restart: unless-stopped
+  depends_on: [router]
+  ipc: host  # same-host Zenoh shared memory for camera frames
+  volumes: ["./data:/app/data"]
+
+services:
+  router:
+    image: eclipse/zenoh:1.10.2
+    command: ["--no-multicast-scouting", "-l", "tcp/0.0.0.0:7447"]
+    ports: ["7447:7447"]
+    restart: unless-stopped
+
+  perception:
+    <<: *service
+    command: ["python", "-m", "services.perception"]
+    environment:
+      IR_CONNECT: '["tcp/router:7447"]'
+      IR_ROBOT_ID: robot0
+      IR_PERCEPTION_MAP_PATH: data/map.msgpack
+
+  planner:
+    <<: *service
+    command: ["python", "-m", "services.planner"]
+    environment:
+      IR_CONNECT: '["tcp/router:7447"]'
+      IR_ROBOT_ID: robot0
+      IR_PLANNER_MAP_PATH: data/map.msgpack
+
+  controller:
+    <<: *service
+    command: ["python", "-m", "services.controller"]
+    environment:
+      IR_CONNECT: '["tcp/router:7447"]'
+      IR_ROBOT_ID: robot0
+      IR_CONTROLLER_WEIGHTS: weights/intentreact.pt
+
+  safety:
+    <<: *service
+    command: ["python", "-m", "services.safety"]
+    environment:
+      IR_CONNECT: '["tcp/router:7447"]'
+      IR_ROBOT_ID: robot0
+
+  sim:
+    <<: *service
+    profiles: ["sim"]
+    command: ["python", "-m", "services.sim"]
+    environment:
+      IR_CONNECT: '["tcp/router:7447"]'
+      IR_ROBOT_ID: robot0
+      IR_SIM_MODE: realtime

@@ -1,0 +1,1 @@
+"""IntentReact common package: messages, codec, key expressions, Zenoh bus and service runtime."""

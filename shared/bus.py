@@ -1,0 +1,162 @@
+"""Thin Zenoh wrapper that speaks `shared.messages`: a session from typed settings,
+publishers/subscribers under the robot's key prefix, latest-wins ring channels, liveliness."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from typing import Literal
+
+import zenoh
+from pydantic import field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from shared import codec, keys
+from shared.messages import Message
+
+
+class BusSettings(BaseSettings):
+    """Connection settings common to every process (env prefix `IR_`, e.g. IR_CONNECT)."""
+
+    model_config = SettingsConfigDict(env_prefix="IR_", extra="ignore")
+
+    robot_id: str = "robot0"
+    mode: Literal["client", "peer", "router"] = "client"
+    connect: list[str] = ["tcp/127.0.0.1:7447"]
+    listen: list[str] = []
+    multicast_scouting: bool = False
+    lease_ms: int = 1000  # a hung peer's liveliness goes within ~1 s instead of the 10 s default
+    connect_timeout_ms: int = -1  # -1: wait for a router that is not up yet
+
+    @field_validator("robot_id")
+    @classmethod
+    def _robot_id(cls, v: str) -> str:
+        keys.prefix(v)  # raises naming the bad id
+        return v
+
+    @field_validator("connect", "listen")
+    @classmethod
+    def _endpoints(cls, v: list[str]) -> list[str]:
+        for e in v:
+            if "/" not in e:
+                raise ValueError(f"endpoint {e!r} must look like tcp/HOST:PORT")
+        return v
+
+
+def zenoh_config(s: BusSettings) -> zenoh.Config:
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(s.mode))
+    c.insert_json5("connect/endpoints", json.dumps(s.connect))
+    c.insert_json5("listen/endpoints", json.dumps(s.listen))
+    c.insert_json5("scouting/multicast/enabled", json.dumps(s.multicast_scouting))
+    c.insert_json5("transport/link/tx/lease", json.dumps(s.lease_ms))
+    if s.mode != "router":
+        c.insert_json5("connect/timeout_ms", json.dumps(s.connect_timeout_ms))
+    return c
+
+
+class Channel:
+    """A latest-wins (ring) subscription that decodes on receive."""
+
+    def __init__(self, sub: zenoh.Subscriber, expected: type[Message] | None) -> None:
+        self._sub = sub
+        self._expected = expected
+
+    def try_recv(self) -> Message | None:
+        sample = self._sub.try_recv()
+        if sample is None:
+            return None
+        return codec.decode(sample.payload.to_bytes(), self._expected)
+
+    def recv(self, timeout: float) -> Message | None:
+        """Poll until a message arrives or `timeout` seconds pass."""
+        deadline = time.monotonic() + timeout
+        while True:
+            msg = self.try_recv()
+            if msg is not None or time.monotonic() >= deadline:
+                return msg
+            time.sleep(0.002)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+class Bus:
+    """One Zenoh session for one robot. Keep the returned handles: Zenoh undeclares
+    subscribers and tokens when they are garbage-collected."""
+
+    def __init__(self, settings: BusSettings | None = None) -> None:
+        self.settings = settings or BusSettings()
+        self.robot_id = self.settings.robot_id
+        self.session = zenoh.open(zenoh_config(self.settings))
+        self._publishers: dict[str, zenoh.Publisher] = {}
+
+    def key(self, suffix: str) -> str:
+        return keys.full(self.robot_id, suffix)
+
+    def publish(self, suffix: str, msg: Message) -> bytes:
+        """Encode and publish; sets `sent`. Frames use BLOCK congestion control so a large
+        fragmented message is never silently dropped."""
+        pub = self._publishers.get(suffix)
+        if pub is None:
+            pub = self.session.declare_publisher(
+                self.key(suffix), congestion_control=zenoh.CongestionControl.BLOCK
+            )
+            self._publishers[suffix] = pub
+        msg.sent = time.time()
+        payload = codec.encode(msg)
+        pub.put(payload)
+        return payload
+
+    def put_raw(self, suffix: str, payload: bytes) -> None:
+        self.session.put(self.key(suffix), payload)
+
+    def subscribe(self, suffix: str, callback: Callable[[str, bytes], None]) -> zenoh.Subscriber:
+        """Raw callback subscription: callback(key_suffix, payload bytes)."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            callback(keys.suffix_of(self.robot_id, str(sample.key_expr)), sample.payload.to_bytes())
+
+        return self.session.declare_subscriber(self.key(suffix), on_sample)
+
+    def channel(self, suffix: str, expected: type[Message] | None = None, size: int = 1) -> Channel:
+        """Latest-wins channel keeping the newest `size` samples."""
+        sub = self.session.declare_subscriber(self.key(suffix), zenoh.handlers.RingChannel(size))
+        return Channel(sub, expected)
+
+    def token(self, suffix: str) -> zenoh.LivelinessToken:
+        return self.session.liveliness().declare_token(self.key(suffix))
+
+    def watch(self, suffix: str, callback: Callable[[str, bool], None]) -> zenoh.Subscriber:
+        """Liveliness changes under `suffix` (wildcards allowed): callback(suffix, alive)."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            alive = sample.kind == zenoh.SampleKind.PUT
+            callback(keys.suffix_of(self.robot_id, str(sample.key_expr)), alive)
+
+        return self.session.liveliness().declare_subscriber(
+            self.key(suffix), on_sample, history=True
+        )
+
+    def alive(self, suffix: str, timeout: float = 1.0) -> list[str]:
+        """Suffixes of live tokens matching `suffix` (e.g. 'health/*')."""
+        replies = self.session.liveliness().get(self.key(suffix), timeout=timeout)
+        out = []
+        for r in replies:
+            if r.ok is not None:
+                out.append(keys.suffix_of(self.robot_id, str(r.ok.key_expr)))
+        return sorted(out)
+
+    def close(self) -> None:
+        for p in self._publishers.values():
+            p.undeclare()
+        self._publishers.clear()
+        if not self.session.is_closed():
+            self.session.close()
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

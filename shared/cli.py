@@ -1,0 +1,84 @@
+"""The one `intentreact` command. Each area's subcommands live in its own module and are
+mounted here from a small registry."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import time
+
+import typer
+
+app = typer.Typer(help="IntentReact: intent-conditioned object-centric navigation over Zenoh.",
+                  no_args_is_help=True, add_completion=False)
+
+# (subcommand, module, attribute): one line per area.
+SUBAPPS: list[tuple[str, str, str]] = []
+
+
+def _mount() -> None:
+    for name, module, attr in SUBAPPS:
+        app.add_typer(getattr(importlib.import_module(module), attr), name=name)
+
+
+@app.command()
+def up(
+    port: int = typer.Option(7447, help="embedded router port on 127.0.0.1"),
+    sim: bool = typer.Option(True, help="also start the simulator (compose profile 'sim')"),
+    no_router: bool = typer.Option(False, help="connect to a router that is already running"),
+) -> None:
+    """Start the embedded router and every service of docker-compose.yml; Ctrl-C stops all."""
+    from shared.launcher import Launcher
+
+    launcher = Launcher(port=port, profiles=("sim",) if sim else (), with_router=not no_router)
+    launcher.start()
+    raise typer.Exit(launcher.wait())
+
+
+@app.command()
+def status(
+    connect: str = typer.Option("tcp/127.0.0.1:7447", help="router endpoint"),
+    robot_id: str = typer.Option("robot0"),
+    wait_s: float = typer.Option(1.5, help="seconds to listen for stats"),
+) -> None:
+    """List live services (liveliness tokens) with their latest stats."""
+    from shared import keys
+    from shared.bus import Bus, BusSettings
+    from shared.messages import ServiceStats
+
+    settings = BusSettings(connect=[connect], robot_id=robot_id, connect_timeout_ms=3000)
+    try:
+        bus = Bus(settings)
+    except Exception as e:  # zenoh raises ZError when no router answers
+        raise SystemExit(f"no router at {connect}: {e}. Start one with 'intentreact up'.") from e
+    with bus:
+        chan = bus.channel(keys.STATS_ALL, ServiceStats, size=64)
+        alive = [s.split("/", 1)[1] for s in bus.alive(keys.HEALTH_ALL)]
+        latest: dict[str, ServiceStats] = {}
+        deadline = time.monotonic() + wait_s
+        while time.monotonic() < deadline:
+            msg = chan.recv(0.1)
+            if msg is not None:
+                latest[msg.service] = msg
+        if not alive:
+            typer.echo(f"no live services for robot {robot_id!r} at {connect}")
+        for name in sorted(set(alive) | set(latest)):
+            st = latest.get(name)
+            state = "alive" if name in alive else "GONE"
+            if st is None:
+                typer.echo(f"{name:<11} {state:<6} (no stats yet)")
+            else:
+                typer.echo(
+                    f"{name:<11} {state:<6} recv={st.received} pub={st.published} "
+                    f"rejected={json.dumps(st.rejected)} p50={st.latency_ms_p50:.2f}ms "
+                    f"p99={st.latency_ms_p99:.2f}ms {json.dumps(st.extra) if st.extra else ''}"
+                )
+
+
+def main() -> None:
+    _mount()
+    app()
+
+
+if __name__ == "__main__":
+    main()

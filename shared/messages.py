@@ -1,0 +1,213 @@
+"""Versioned pydantic v2 models for every message of the runtime (docs/architecture.md).
+
+Arrays are plain numpy arrays (`Array` fields); the codec puts them on the wire as dtype +
+shape + raw bytes. Models validate shapes and dtypes so a malformed message is rejected at
+the edge, before any logic sees it.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Annotated, Any, ClassVar, Literal
+
+import numpy as np
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+
+SCHEMA_VERSION = 1
+
+Vec2 = tuple[float, float]
+Pose = tuple[float, float, float]  # x, y, yaw (world, metres / radians)
+
+
+def _as_array(value: Any) -> np.ndarray:
+    if not isinstance(value, np.ndarray):
+        raise ValueError(f"expected a numpy array, got {type(value).__name__}")
+    return value
+
+
+Array = Annotated[Any, BeforeValidator(_as_array)]
+
+
+def check_array(
+    name: str, a: np.ndarray | None, dtype: str | tuple[str, ...], ndim: int, shape=None
+) -> None:
+    """Raise ValueError naming the field when `a` has the wrong dtype, rank or shape."""
+    if a is None:
+        return
+    dtypes = (dtype,) if isinstance(dtype, str) else dtype
+    if a.dtype.name not in dtypes:
+        raise ValueError(f"{name}: dtype {a.dtype.name}, expected {' or '.join(dtypes)}")
+    if a.ndim != ndim:
+        raise ValueError(f"{name}: shape {a.shape} has {a.ndim} dims, expected {ndim}")
+    if shape is not None:
+        for got, want in zip(a.shape, shape, strict=True):
+            if want is not None and got != want:
+                raise ValueError(f"{name}: shape {a.shape}, expected {shape}")
+
+
+REGISTRY: dict[str, type[Message]] = {}
+
+
+class Message(BaseModel):
+    """Header every message carries. `stamp` is the originating camera frame's capture time;
+    `sent` is set by the runtime when this stage publishes."""
+
+    model_config = ConfigDict(arbitrary_types_allowed=True, extra="forbid", frozen=False)
+    schema_name: ClassVar[str] = ""
+
+    schema_version: int = SCHEMA_VERSION
+    robot_id: str = "robot0"
+    seq: int = 0
+    stamp: float = Field(default_factory=time.time)
+    sent: float = 0.0
+
+    def __init_subclass__(cls, **kw: Any) -> None:
+        super().__init_subclass__(**kw)
+        cls.schema_name = cls.__name__
+        REGISTRY[cls.__name__] = cls
+
+    def header(self) -> dict[str, Any]:
+        """Header fields to carry into a derived message."""
+        return {"robot_id": self.robot_id, "seq": self.seq, "stamp": self.stamp}
+
+
+class CameraFrame(Message):
+    rgb: Array | None = None  # (H, W, 3) uint8
+    depth: Array  # (H, W) float32 z-depth metres
+    instances: Array  # (H, W) int32 instance ids
+    intrinsics: tuple[float, float, float, float]  # fx, fy, cx, cy
+    camera_height: float = 0.4
+    pose: Pose = (0.0, 0.0, 0.0)
+    episode_id: str = ""
+
+    @model_validator(mode="after")
+    def _shapes(self) -> CameraFrame:
+        check_array("depth", self.depth, ("float32", "float16"), 2)
+        h, w = self.depth.shape
+        check_array("instances", self.instances, "int32", 2, (h, w))
+        check_array("rgb", self.rgb, "uint8", 3, (h, w, 3))
+        return self
+
+
+class PerceptionObjects(Message):
+    instances: Array  # (h, w) int32 at costmap size
+    instance_ids: list[int]
+    matched_nodes: list[list[int]]
+    pose: Pose = (0.0, 0.0, 0.0)
+    localized_image: int = -1
+    localized_images: list[int] = []
+
+    @model_validator(mode="after")
+    def _shapes(self) -> PerceptionObjects:
+        check_array("instances", self.instances, "int32", 2)
+        if len(self.matched_nodes) != len(self.instance_ids):
+            raise ValueError(
+                f"matched_nodes has {len(self.matched_nodes)} entries for "
+                f"{len(self.instance_ids)} instance_ids"
+            )
+        return self
+
+
+class Guidance(Message):
+    instances: Array  # (h, w) int32 at costmap size
+    instance_ids: list[int]
+    distances: list[float]  # per instance; `outlier` when unmatched / unreachable
+    outlier: float
+    max_distance: float = 0.0
+    subgoal_node: int = -1
+    next_node: int = -1
+    intent: Vec2 = (1.0, 0.0)
+    intent_valid: bool = False
+    subgoal_from: Literal["matched", "localized", "none"] = "none"
+    remaining: float = 0.0
+    goal_object: int = -1
+    pose: Pose = (0.0, 0.0, 0.0)
+
+    @model_validator(mode="after")
+    def _shapes(self) -> Guidance:
+        check_array("instances", self.instances, "int32", 2)
+        if len(self.distances) != len(self.instance_ids):
+            raise ValueError(
+                f"distances has {len(self.distances)} entries for {len(self.instance_ids)} instance_ids"
+            )
+        return self
+
+
+class Intent(Message):
+    source: str
+    angle: float  # radians, in `frame`
+    frame: Literal["robot", "world"] = "robot"
+    ttl_s: float = 1.0
+    vector: Vec2 | None = None  # (cos, sin) in the robot frame when known
+
+
+class IntentSelect(Message):
+    source: str
+
+
+class Goal(Message):
+    object_id: int
+    map_path: str | None = None
+
+
+class Waypoints(Message):
+    waypoints: Array  # (N, 4) float32: x, y, cos, sin in the robot frame
+    intent: Vec2 = (1.0, 0.0)
+    intent_source: str = "none"
+    fallback: bool = False
+    method: str = "intentreact"
+    pose: Pose = (0.0, 0.0, 0.0)
+
+    @model_validator(mode="after")
+    def _shapes(self) -> Waypoints:
+        check_array("waypoints", self.waypoints, "float32", 2, (None, 4))
+        if self.waypoints.shape[0] < 1:
+            raise ValueError("waypoints: empty, expected at least one row")
+        if not np.all(np.isfinite(self.waypoints)):
+            raise ValueError("waypoints: contains NaN or inf")
+        return self
+
+
+class VelocityCommand(Message):
+    v: float
+    w: float
+    raw_waypoint: Vec2 = (0.0, 0.0)
+    refined_waypoint: Vec2 = (0.0, 0.0)
+    refined: bool = False
+    stopped: bool = False
+    reason: str = ""
+    bev: Array | None = None  # (h, w) uint8 for visualisation
+
+    @model_validator(mode="after")
+    def _shapes(self) -> VelocityCommand:
+        check_array("bev", self.bev, "uint8", 2)
+        if not (np.isfinite(self.v) and np.isfinite(self.w)):
+            raise ValueError(f"v={self.v}, w={self.w}: must be finite")
+        return self
+
+
+class SimTruth(Message):
+    pose: Pose
+    geodesic_to_goal: float = 0.0
+    success: bool = False
+    collisions: int = 0
+    step: int = 0
+    episode_id: str = ""
+    done: bool = False
+
+
+class SimReset(Message):
+    scene_seed: int
+    task: str = "imitate"
+    episode_index: int = 0
+
+
+class ServiceStats(Message):
+    service: str
+    received: int = 0
+    published: int = 0
+    rejected: dict[str, int] = {}
+    latency_ms_p50: float = 0.0
+    latency_ms_p99: float = 0.0
+    uptime_s: float = 0.0
+    extra: dict[str, Any] = {}

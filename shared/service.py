@@ -1,0 +1,293 @@
+"""The lifecycle every service uses: typed env config, an explicit receive loop over an
+inbox fed by Zenoh callbacks, bad-input handling (log once per kind, count, drop), a
+liveliness token at health/<name>, periodic stats, graceful SIGINT/SIGTERM shutdown.
+
+`ServiceCore` holds everything except Zenoh, so it is testable with plain calls and the
+in-process benchmark runs the very same code path."""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import time
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from shared import codec, keys
+from shared.bus import Bus, BusSettings
+from shared.messages import Message, ServiceStats
+
+Out = list[tuple[str, Message]]
+
+
+class ServiceConfig(BaseSettings):
+    """Base of every service's config. Subclasses set `env_prefix="IR_<NAME>_"`; the bus
+    part is common to all processes and read from `IR_*` (see BusSettings)."""
+
+    model_config = SettingsConfigDict(env_prefix="IR_SERVICE_", extra="ignore")
+
+    bus: BusSettings = Field(default_factory=BusSettings)
+    stats_period_s: float = Field(1.0, gt=0)
+    max_age_s: float = 2.0  # stream inputs older than this are stale; <= 0 disables
+    log_level: str = "INFO"
+
+
+class Reject(Exception):
+    """Raised by logic to drop an input as rejected with `reason` (counted, logged once)."""
+
+    def __init__(self, reason: str, detail: str = "") -> None:
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+        self.detail = detail
+
+
+class Logic(Protocol):
+    inputs: dict[str, tuple[type[Message], str]]
+
+    def handle(self, key: str, msg: Message, now: float) -> Out: ...
+
+
+@dataclass
+class Counters:
+    received: int = 0
+    published: int = 0
+    rejected: dict[str, int] = field(default_factory=dict)
+    latencies_ms: deque = field(default_factory=lambda: deque(maxlen=1024))
+
+
+class ServiceCore:
+    """Decode → check → logic, with counting and once-per-kind logging. No Zenoh here."""
+
+    def __init__(self, name: str, cfg: ServiceConfig, logic: Any) -> None:
+        self.name = name
+        self.cfg = cfg
+        self.logic = logic
+        self.counters = Counters()
+        self.log = logging.getLogger(f"intentreact.{name}")
+        self._logged: set[tuple[str, str]] = set()
+        self.started = time.time()
+
+    def reject(self, key: str, reason: str, detail: str) -> None:
+        c = self.counters.rejected
+        c[reason] = c.get(reason, 0) + 1
+        if (key, reason) not in self._logged:
+            self._logged.add((key, reason))
+            self.log.warning(
+                "service=%s key=%s rejected=%s detail=%s (logged once per kind)",
+                self.name,
+                key,
+                reason,
+                detail,
+            )
+
+    def _run(self, key: str, fn: Any, *args: Any) -> Out:
+        t0 = time.perf_counter()
+        try:
+            out = fn(*args) or []
+        except Reject as e:
+            self.reject(key, e.reason, e.detail)
+            return []
+        except Exception as e:  # logic bug on odd input: the service must not crash on input
+            self.reject(key, "error", f"{type(e).__name__}: {e}")
+            if ("traceback", key) not in self._logged:
+                self._logged.add(("traceback", key))
+                self.log.exception("service=%s key=%s logic error", self.name, key)
+            return []
+        self.counters.latencies_ms.append((time.perf_counter() - t0) * 1e3)
+        return out
+
+    def on_payload(self, key: str, payload: bytes, now: float) -> Out:
+        self.counters.received += 1
+        spec = self.logic.inputs.get(key)
+        if spec is None:
+            self.reject(key, "unknown_key", key)
+            return []
+        cls, policy = spec
+        try:
+            msg = codec.decode(payload, cls)
+        except codec.CodecError as e:
+            self.reject(key, e.kind, e.detail)
+            return []
+        return self.on_message(key, msg, now, policy)
+
+    def on_message(self, key: str, msg: Message, now: float, policy: str = "latest") -> Out:
+        if msg.robot_id != self.cfg.bus.robot_id:
+            self.reject(key, "robot_id", f"{msg.robot_id!r} != {self.cfg.bus.robot_id!r}")
+            return []
+        if policy == "latest" and self.cfg.max_age_s > 0 and now - msg.stamp > self.cfg.max_age_s:
+            self.reject(key, "stale", f"seq={msg.seq} age={now - msg.stamp:.3f}s")
+            return []
+        return self._run(key, self.logic.handle, key, msg, now)
+
+    def on_tick(self, now: float) -> Out:
+        return self._run("tick", self.logic.tick, now)
+
+    def on_health(self, service: str, alive: bool, now: float) -> Out:
+        return self._run("health", self.logic.on_health, service, alive, now)
+
+    def stats(self, now: float) -> ServiceStats:
+        lat = np.array(self.counters.latencies_ms) if self.counters.latencies_ms else np.zeros(1)
+        extra = self.logic.stats_extra() if hasattr(self.logic, "stats_extra") else {}
+        return ServiceStats(
+            robot_id=self.cfg.bus.robot_id,
+            stamp=now,
+            service=self.name,
+            received=self.counters.received,
+            published=self.counters.published,
+            rejected=dict(self.counters.rejected),
+            latency_ms_p50=float(np.percentile(lat, 50)),
+            latency_ms_p99=float(np.percentile(lat, 99)),
+            uptime_s=now - self.started,
+            extra=extra,
+        )
+
+
+@dataclass
+class Event:
+    kind: str  # "input" | "tick" | "health" | "stats" | "stop"
+    key: str = ""
+    payload: bytes = b""
+    alive: bool = False
+
+
+class Inbox:
+    """Thread-safe inbox. 'latest' keys keep only the newest payload (a ring of one, so a
+    slow service never works through a backlog of old frames); 'fifo' keys queue (bounded)."""
+
+    def __init__(self, fifo_limit: int = 256) -> None:
+        self._cond = threading.Condition()
+        self._latest: dict[str, bytes] = {}
+        self._fifo: deque[Event] = deque()
+        self._fifo_limit = fifo_limit
+        self.dropped = 0
+
+    def put(self, key: str, payload: bytes, policy: str) -> None:
+        with self._cond:
+            if policy == "latest":
+                if key in self._latest:
+                    self.dropped += 1  # superseded before it was processed
+                self._latest[key] = payload
+            else:
+                if len(self._fifo) >= self._fifo_limit:
+                    self._fifo.popleft()
+                    self.dropped += 1
+                self._fifo.append(Event("input", key, payload))
+            self._cond.notify()
+
+    def put_event(self, event: Event) -> None:
+        with self._cond:
+            self._fifo.append(event)
+            self._cond.notify()
+
+    def wake(self) -> None:
+        with self._cond:
+            self._cond.notify_all()
+
+    def take(self, timeout: float) -> list[Event]:
+        with self._cond:
+            if not self._fifo and not self._latest:
+                self._cond.wait(timeout)
+            events = list(self._fifo)
+            self._fifo.clear()
+            events += [Event("input", k, p) for k, p in self._latest.items()]
+            self._latest.clear()
+            return events
+
+
+def events(
+    inbox: Inbox, stop: threading.Event, tick_hz: float | None, stats_period_s: float
+) -> Iterator[Event]:
+    """The service's event stream: inputs, ticks, stats deadlines; ends when `stop` is set."""
+    now = time.monotonic()
+    next_tick = now + (1.0 / tick_hz if tick_hz else float("inf"))
+    next_stats = now + stats_period_s
+    while not stop.is_set():
+        timeout = max(0.0, min(next_tick, next_stats) - time.monotonic())
+        yield from inbox.take(min(timeout, 0.25))
+        now = time.monotonic()
+        if now >= next_tick:
+            next_tick = max(next_tick + 1.0 / tick_hz, now)
+            yield Event("tick")
+        if now >= next_stats:
+            next_stats = now + stats_period_s
+            yield Event("stats")
+    yield Event("stop")
+
+
+def setup_logging(level: str) -> None:
+    logging.basicConfig(
+        level=getattr(logging, level.upper(), logging.INFO),
+        format="%(asctime)s %(levelname)s %(name)s %(message)s",
+    )
+
+
+def run_service(
+    name: str, cfg: ServiceConfig, logic: Any, stop: threading.Event | None = None
+) -> None:
+    """Run `logic` on the bus until SIGINT/SIGTERM (or `stop`), then close the session."""
+    setup_logging(cfg.log_level)
+    log = logging.getLogger(f"intentreact.{name}")
+    stop = stop or threading.Event()
+    inbox = Inbox()
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        log.info("service=%s signal=%s stopping", name, signal.Signals(signum).name)
+        stop.set()
+        inbox.wake()
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+
+    core = ServiceCore(name, cfg, logic)
+    bus = Bus(cfg.bus)
+    handles: list[Any] = []
+    try:
+        handles.append(bus.token(keys.health(name)))
+        for key, (_cls, policy) in logic.inputs.items():
+            handles.append(bus.subscribe(key, lambda k, p, pol=policy: inbox.put(k, p, pol)))
+        for service in getattr(logic, "watch", []):
+            handles.append(
+                bus.watch(
+                    keys.health(service),
+                    lambda k, alive: inbox.put_event(
+                        Event("health", k.split("/", 1)[1], alive=alive)
+                    ),
+                )
+            )
+        log.info("service=%s robot=%s up inputs=%s", name, cfg.bus.robot_id, sorted(logic.inputs))
+        tick_hz = getattr(logic, "tick_hz", None)
+        for ev in events(inbox, stop, tick_hz, cfg.stats_period_s):
+            now = time.time()
+            if ev.kind == "input":
+                out = core.on_payload(ev.key, ev.payload, now)
+            elif ev.kind == "tick":
+                out = core.on_tick(now)
+            elif ev.kind == "health":
+                out = core.on_health(ev.key, ev.alive, now)
+            elif ev.kind == "stats":
+                out = [(keys.stats(name), core.stats(now))]
+            else:
+                break
+            for key, msg in out:
+                bus.publish(key, msg)
+                core.counters.published += ev.kind != "stats"
+
+    finally:
+        for h in handles:
+            h.undeclare()
+        bus.close()
+        log.info(
+            "service=%s stopped received=%d published=%d rejected=%s",
+            name,
+            core.counters.received,
+            core.counters.published,
+            core.counters.rejected,
+        )

@@ -1,0 +1,182 @@
+"""Every message round-trips bit-exactly; garbage only ever raises CodecError."""
+
+from __future__ import annotations
+
+import msgpack
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from shared import codec
+from shared import messages as m
+
+H, W = 12, 16
+
+
+def _rng():
+    return np.random.default_rng(0)
+
+
+def samples() -> list[m.Message]:
+    r = _rng()
+    inst = r.integers(0, 50, (H, W)).astype(np.int32)
+    return [
+        m.CameraFrame(
+            rgb=r.integers(0, 255, (H, W, 3)).astype(np.uint8),
+            depth=r.random((H, W)).astype(np.float32),
+            instances=inst,
+            intrinsics=(100.0, 100.0, 8.0, 6.0),
+            pose=(1.0, -2.0, 0.5),
+            seq=7,
+        ),
+        m.CameraFrame(
+            depth=r.random((H, W)).astype(np.float16),
+            instances=inst,
+            intrinsics=(1.0, 1.0, 0.0, 0.0),
+        ),
+        m.PerceptionObjects(
+            instances=inst,
+            instance_ids=[3, 4],
+            matched_nodes=[[1, 2], []],
+            localized_image=3,
+            localized_images=[2, 3, 4],
+        ),
+        m.Guidance(
+            instances=inst,
+            instance_ids=[3, 4],
+            distances=[1.5, 99.0],
+            outlier=99.0,
+            intent=(0.0, 1.0),
+            intent_valid=True,
+            subgoal_from="matched",
+            remaining=4.2,
+        ),
+        m.Intent(source="operator", angle=1.57, frame="world", ttl_s=3.0),
+        m.IntentSelect(source="goal"),
+        m.Goal(object_id=12, map_path="/tmp/x.map"),
+        m.Waypoints(waypoints=r.random((10, 4)).astype(np.float32), intent=(0.6, 0.8)),
+        m.VelocityCommand(v=0.2, w=-0.1, bev=r.integers(0, 3, (20, 30)).astype(np.uint8)),
+        m.SimTruth(pose=(0.0, 1.0, 2.0), geodesic_to_goal=3.0, success=True),
+        m.SimReset(scene_seed=100001, task="opposite"),
+        m.ServiceStats(service="planner", received=3, rejected={"stale": 2}, extra={"a": 1.5}),
+    ]
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray):
+        return (
+            isinstance(b, np.ndarray)
+            and a.dtype == b.dtype
+            and a.shape == b.shape
+            and a.tobytes() == b.tobytes()
+        )
+    return a == b
+
+
+@pytest.mark.parametrize("msg", samples(), ids=lambda x: x.schema_name)
+def test_roundtrip_bit_exact(msg):
+    out = codec.decode(codec.encode(msg))
+    assert type(out) is type(msg)
+    for name in type(msg).model_fields:
+        assert _same(getattr(msg, name), getattr(out, name)), name
+
+
+@pytest.mark.parametrize("dtype", ["float16", "float32", "uint8", "uint16", "int32"])
+def test_array_dtypes_roundtrip(dtype):
+    a = (np.arange(H * W) % 250).astype(dtype).reshape(H, W)
+    msg = m.ServiceStats(service="x")  # arrays may sit in any field that allows them:
+    bev = m.VelocityCommand(v=0.0, w=0.0, bev=a.astype(np.uint8))
+    frame = m.CameraFrame(
+        depth=a.astype(np.float32), instances=a.astype(np.int32), intrinsics=(1, 1, 1, 1)
+    )
+    for original in (msg, bev, frame):
+        out = codec.decode(codec.encode(original))
+        assert codec.encode(out) == codec.encode(original)
+    # the raw array section itself, for every dtype
+    wp = m.Waypoints(waypoints=np.zeros((2, 4), np.float32))
+    object.__setattr__(wp, "waypoints", a)  # bypass validation to reach the codec alone
+    head, buf = _split(codec.encode(wp))
+    assert buf == a.tobytes()
+
+
+def _split(payload: bytes) -> tuple[dict, bytes]:
+    n = int.from_bytes(payload[:4], "little")
+    return msgpack.unpackb(payload[4 : 4 + n], ext_hook=lambda c, d: msgpack.unpackb(d)), payload[
+        4 + n :
+    ]
+
+
+def test_decode_is_zero_copy_view():
+    msg = samples()[0]
+    out = codec.decode(codec.encode(msg))
+    assert not out.depth.flags.writeable  # a view of the payload, not a copy
+
+
+def _kind(payload) -> str:
+    with pytest.raises(codec.CodecError) as e:
+        codec.decode(payload)
+    return e.value.kind
+
+
+def test_error_kinds_name_the_fault():
+    good, _ = _split(codec.encode(m.IntentSelect(source="x")))
+
+    def pack(d: dict) -> bytes:
+        b = msgpack.packb(d)
+        return len(b).to_bytes(4, "little") + b
+
+    assert _kind(b"\xc1garbage") == "msgpack"
+    assert _kind(pack([1, 2])) == "msgpack"
+    assert _kind(pack({**good, "schema": "Nope"})) == "schema"
+    assert _kind(pack({**good, "schema_version": 99})) == "version"
+    assert _kind(pack({**good, "source": 5})) == "validation"
+    assert _kind(b"x" * (codec.MAX_BYTES + 1)) == "size"
+    wp = codec.encode(samples()[7])
+    n = int.from_bytes(wp[:4], "little")
+    assert _kind(wp[:-8]) == "array"  # buffer section truncated
+    bad_ref = msgpack.ExtType(codec.ARRAY_EXT, msgpack.packb(["<f4", [4, 4], 0, 160]))
+    head = msgpack.unpackb(wp[4 : 4 + n], ext_hook=lambda c, d: bad_ref)
+    head_b = msgpack.packb(head)
+    assert _kind(len(head_b).to_bytes(4, "little") + head_b + wp[4 + n :]) == "array"
+    assert _kind((10**6).to_bytes(4, "little") + b"xx") == "msgpack"
+    with pytest.raises(codec.CodecError, match="expected IntentSelect"):
+        codec.decode(codec.encode(m.Goal(object_id=1)), m.IntentSelect)
+
+
+def test_shape_validation_names_field():
+    with pytest.raises(ValueError, match="instances"):
+        m.CameraFrame(
+            depth=np.zeros((4, 4), np.float32),
+            instances=np.zeros((4, 5), np.int32),
+            intrinsics=(1, 1, 1, 1),
+        )
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.binary(max_size=512))
+def test_random_bytes_only_raise_codec_error(data):
+    try:
+        codec.decode(data)
+    except codec.CodecError:
+        pass
+
+
+VALID = [codec.encode(s) for s in samples()]
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.sampled_from(VALID),
+    st.lists(st.tuples(st.integers(0, 10**7), st.integers(0, 255)), min_size=1, max_size=8),
+    st.integers(0, 10**7),
+)
+def test_mutated_payloads_only_raise_codec_error(payload, flips, cut):
+    b = bytearray(payload)
+    for pos, val in flips:
+        b[pos % len(b)] = val
+    b = bytes(b[: max(1, cut % (len(b) + 1))])
+    try:
+        codec.decode(b)
+    except codec.CodecError:
+        pass
