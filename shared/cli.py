@@ -13,7 +13,10 @@ app = typer.Typer(help="IntentReact: intent-conditioned object-centric navigatio
                   no_args_is_help=True, add_completion=False)
 
 # (subcommand, module, attribute): one line per area.
-SUBAPPS: list[tuple[str, str, str]] = []
+SUBAPPS: list[tuple[str, str, str]] = [
+    ("map", "services.planner.cli", "map_app"),
+    ("intent", "services.planner.cli", "intent_app"),
+]
 
 
 def _mount() -> None:

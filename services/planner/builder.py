@@ -1,0 +1,192 @@
+"""Build a TopoMap from a teach traversal (paper §III-A, DESIGN.md §3).
+
+Node 3D point: the mask's pixel centroid (u, v) back-projected with the *median* valid depth
+over the mask, not the depth at the centroid pixel — the centroid of a concave or thin object
+(a chair, a table with legs) often lands on background, and the median is robust to mask
+edges bleeding onto the wall behind. Camera convention of docs/architecture.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from scipy.spatial import Delaunay, QhullError
+
+from services.planner.topomap import BUILDER_VERSION, MapError, PackedMasks, TopoMap
+
+DEFAULT_STRUCTURE_IDS = tuple(range(10))  # nothing, floor, wall, ceiling, door frame, reserved
+DEFAULT_MIN_MASK_PIXELS = 20
+
+
+class TraversalLike(Protocol):
+    """What the builder reads from services.sim.traversal.Traversal (docs/architecture.md)."""
+
+    depth: np.ndarray  # (T, H, W) float32
+    instances: np.ndarray  # (T, H, W) int32
+    poses: np.ndarray  # (T, 3) float64
+    intrinsics: np.ndarray  # (4,)
+    camera_height: float
+    scene_seed: int
+
+
+@dataclass
+class ImageNodes:
+    """The nodes found in one map image, handed to an Association."""
+
+    image: int
+    node_ids: np.ndarray  # global node ids
+    instance_ids: np.ndarray  # source instance id per node
+
+
+class Association(Protocol):
+    """Decides which nodes of different images are one physical object (weight-0 edges).
+
+    GT setting: equal instance ids. The learned setting (feature matching) implements the same
+    call. Returns pairs of global node ids."""
+
+    def __call__(self, images: Sequence[ImageNodes]) -> list[tuple[int, int]]: ...
+
+
+def gt_association(images: Sequence[ImageNodes]) -> list[tuple[int, int]]:
+    """Join the nodes of one instance id as a chain in image order: every object's nodes form
+    one zero-weight component with len-1 edges (a clique would grow quadratically)."""
+    last: dict[int, int] = {}
+    pairs: list[tuple[int, int]] = []
+    for img in sorted(images, key=lambda i: i.image):
+        for node, inst in zip(img.node_ids.tolist(), img.instance_ids.tolist(), strict=True):
+            if inst in last:
+                pairs.append((last[inst], node))
+            last[inst] = node
+    return pairs
+
+
+def back_project(
+    u: float, v: float, depth: float, pose: np.ndarray, intrinsics, camera_height: float
+) -> np.ndarray:
+    """World (x, y, z) of pixel (u, v) at z-depth `depth` seen from camera pose (x, y, yaw)."""
+    fx, fy, cx, cy = (float(k) for k in intrinsics)
+    forward = depth
+    left = -(u - cx) * depth / fx
+    up = camera_height - (v - cy) * depth / fy
+    x, y, yaw = (float(p) for p in pose)
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([x + forward * c - left * s, y + forward * s + left * c, up])
+
+
+def delaunay_edges(centers: np.ndarray) -> list[tuple[int, int]]:
+    """Undirected edges (i < j) over 2D points: Delaunay; all pairs when <= 3 points; a chain
+    along the main axis when the points are collinear (Qhull refuses them). Points that Qhull
+    merged as coincident are joined to the vertex it merged them into."""
+    n = len(centers)
+    if n <= 3:
+        return [(i, j) for i in range(n) for j in range(i + 1, n)]
+    try:
+        tri = Delaunay(centers)
+    except QhullError:
+        spread = centers.max(axis=0) - centers.min(axis=0)
+        order = np.lexsort(
+            (centers[:, 1 - int(np.argmax(spread))], centers[:, int(np.argmax(spread))])
+        )
+        return sorted(
+            (min(a, b), max(a, b))
+            for a, b in zip(order[:-1].tolist(), order[1:].tolist(), strict=True)
+        )
+    edges: set[tuple[int, int]] = set()
+    for simplex in tri.simplices:
+        a, b, c = (int(k) for k in simplex)
+        edges.update({(min(a, b), max(a, b)), (min(b, c), max(b, c)), (min(a, c), max(a, c))})
+    for point, _, vertex in tri.coplanar:
+        edges.add((min(int(point), int(vertex)), max(int(point), int(vertex))))
+    return sorted(edges)
+
+
+def build_map(
+    traversal: TraversalLike,
+    associate: Association = gt_association,
+    structure_ids: Iterable[int] = DEFAULT_STRUCTURE_IDS,
+    min_mask_pixels: int = DEFAULT_MIN_MASK_PIXELS,
+    source: str = "",
+) -> TopoMap:
+    """Object topological map of one traversal; raises MapError on inconsistent input."""
+    inst_all = np.asarray(traversal.instances)
+    depth_all = np.asarray(traversal.depth)
+    poses = np.asarray(traversal.poses, np.float64)
+    if (
+        inst_all.ndim != 3
+        or depth_all.shape != inst_all.shape
+        or poses.shape != (inst_all.shape[0], 3)
+    ):
+        raise MapError(
+            f"traversal {source!r}: instances {inst_all.shape}, depth {depth_all.shape}, "
+            f"poses {poses.shape} do not agree (expected (T,H,W), (T,H,W), (T,3))"
+        )
+    intrinsics = tuple(float(k) for k in np.asarray(traversal.intrinsics).ravel())
+    skip = np.array(sorted(set(int(s) for s in structure_ids)), np.int32)
+    h, w = inst_all.shape[1:]
+    vv, uu = np.mgrid[0:h, 0:w]
+
+    images: list[int] = []
+    instances: list[int] = []
+    points: list[np.ndarray] = []
+    centers: list[tuple[float, float]] = []
+    areas: list[int] = []
+    masks: list[np.ndarray] = []
+    edges: list[tuple[int, int, float]] = []
+    per_image: list[ImageNodes] = []
+
+    for t in range(inst_all.shape[0]):
+        inst, depth = inst_all[t], depth_all[t]
+        ids, counts = np.unique(inst, return_counts=True)
+        keep = (counts >= min_mask_pixels) & ~np.isin(ids, skip)
+        first = len(images)
+        for inst_id in ids[keep].tolist():
+            m = inst == inst_id
+            d = depth[m]
+            d = d[np.isfinite(d) & (d > 0)]
+            if d.size == 0:
+                continue  # no usable depth: the node would have no 3D point
+            u, v = float(uu[m].mean()), float(vv[m].mean())
+            images.append(t)
+            instances.append(inst_id)
+            points.append(
+                back_project(
+                    u, v, float(np.median(d)), poses[t], intrinsics, traversal.camera_height
+                )
+            )
+            centers.append((u, v))
+            areas.append(int(m.sum()))
+            masks.append(m)
+        local = np.array(centers[first:], np.float64).reshape(-1, 2)
+        pts = np.array(points[first:]).reshape(-1, 3)
+        for i, j in delaunay_edges(local):
+            edges.append((first + i, first + j, float(np.linalg.norm(pts[i] - pts[j]))))
+        per_image.append(
+            ImageNodes(t, np.arange(first, len(images)), np.array(instances[first:], np.int32))
+        )
+
+    for a, b in associate(per_image):
+        edges.append((min(a, b), max(a, b), 0.0))
+    edge_arr = np.array(edges, np.float64).reshape(-1, 3)
+    topo = TopoMap(
+        node_image=np.array(images, np.int32),
+        node_instance=np.array(instances, np.int32),
+        node_point=np.array(points, np.float64).reshape(-1, 3),
+        node_center=np.array(centers, np.float32).reshape(-1, 2),
+        node_area=np.array(areas, np.int32),
+        masks=PackedMasks.pack(masks),
+        edge_src=edge_arr[:, 0].astype(np.int32),
+        edge_dst=edge_arr[:, 1].astype(np.int32),
+        edge_weight=edge_arr[:, 2].copy(),
+        image_poses=poses.copy(),
+        image_shape=(int(h), int(w)),
+        intrinsics=intrinsics,  # type: ignore[arg-type]
+        camera_height=float(traversal.camera_height),
+        scene_seed=int(traversal.scene_seed),
+        builder_version=BUILDER_VERSION,
+        source=source,
+    )
+    topo.check()
+    return topo

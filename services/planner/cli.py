@@ -1,0 +1,178 @@
+"""CLI of the planner area: `map_app` (map build / show) and `intent_app` (intent use / set /
+say). Register both in shared/cli.py SUBAPPS as ("map", ..., "map_app") and ("intent", ...,
+"intent_app")."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+
+map_app = typer.Typer(
+    help="Object topological maps: build from a teach traversal, draw.", no_args_is_help=True
+)
+intent_app = typer.Typer(
+    help="Intent sources: select one, set the operator's, speak a route.", no_args_is_help=True
+)
+app = map_app  # the conventional name (docs/architecture.md); intent_app is the second one
+
+ConnectOpt = typer.Option("tcp/127.0.0.1:7447", help="router endpoint")
+RobotOpt = typer.Option("robot0", help="robot id (key prefix)")
+
+
+@map_app.command("build")
+def map_build(
+    traversal: Path = typer.Argument(..., help="teach traversal .npz (services/sim/traversal.py)"),
+    output: Path = typer.Option(..., "-o", "--output", help="map file to write"),
+    min_mask_pixels: int = typer.Option(20, help="drop instances smaller than this"),
+) -> None:
+    """Build the object topological map of a teach run (GT association)."""
+    from services.planner.builder import build_map
+    from services.planner.mapfile import save_map
+    from services.planner.topomap import MapError
+
+    try:
+        from services.sim.traversal import TraversalError, load_traversal
+    except ImportError as e:
+        raise SystemExit(
+            f"cannot read {traversal}: services.sim.traversal is not available ({e})"
+        ) from e
+    try:
+        tr = load_traversal(traversal)
+        t0 = time.perf_counter()
+        topo = build_map(tr, min_mask_pixels=min_mask_pixels, source=str(traversal))
+        dt = time.perf_counter() - t0
+    except (TraversalError, MapError) as e:
+        raise SystemExit(str(e)) from e
+    save_map(topo, output)
+    zero = int((topo.edge_weight == 0).sum())
+    typer.echo(
+        f"map {output}: {topo.num_nodes} nodes, {topo.edge_src.size - zero} intra-image + {zero} same-object edges, "
+        f"{topo.num_images} images, {len(set(topo.node_instance.tolist()))} objects, "
+        f"built in {dt * 1e3:.0f} ms ({dt * 1e3 / max(topo.num_images, 1):.2f} ms/frame)"
+    )
+
+
+@map_app.command("show")
+def map_show(
+    map_path: Path = typer.Argument(..., help="map file"),
+    output: Path = typer.Option(Path("map.png"), "-o", "--output", help="PNG to write"),
+    scene: bool = typer.Option(True, help="draw the scene walls (rebuilt from the map's seed)"),
+) -> None:
+    """Draw the graph over a top-down view."""
+    from services.planner.mapfile import load_map
+    from services.planner.mapview import draw_map
+    from services.planner.topomap import MapError
+
+    try:
+        topo = load_map(map_path)
+    except MapError as e:
+        raise SystemExit(str(e)) from e
+    typer.echo(f"wrote {draw_map(topo, output, with_scene=scene)}")
+
+
+def _bus(connect: str, robot_id: str):
+    from shared.bus import Bus, BusSettings
+
+    try:
+        return Bus(BusSettings(connect=[connect], robot_id=robot_id, connect_timeout_ms=3000))
+    except Exception as e:  # zenoh raises its own ZError when no router answers
+        raise SystemExit(f"no router at {connect}: {e}. Start one with 'intentreact up'.") from e
+
+
+@intent_app.command("use")
+def intent_use(
+    source: str = typer.Argument(..., help="planner | goal | operator | none | a custom source"),
+    connect: str = ConnectOpt,
+    robot_id: str = RobotOpt,
+) -> None:
+    """Select the intent source the controller follows."""
+    from services.planner.intents import select
+    from shared import keys
+
+    try:
+        msg = select(source, robot_id)
+    except ValueError as e:
+        raise SystemExit(str(e)) from e
+    with _bus(connect, robot_id) as bus:
+        bus.publish(keys.INTENT_SELECT, msg)
+    typer.echo(f"intent source -> {source}")
+
+
+@intent_app.command("set")
+def intent_set(
+    deg: float = typer.Option(..., "--deg", help="angle in degrees, + = left (CCW)"),
+    frame: str = typer.Option("robot", help="robot (relative) or world (heading)"),
+    ttl: float = typer.Option(5.0, help="seconds the intent stays valid"),
+    select_operator: bool = typer.Option(False, "--select", help="also select the operator source"),
+    connect: str = ConnectOpt,
+    robot_id: str = RobotOpt,
+) -> None:
+    """Publish one operator intent."""
+    from services.planner.intents import operator_intent, select
+    from shared import keys
+
+    try:
+        msg = operator_intent(deg, frame, ttl, robot_id)
+    except ValueError as e:
+        raise SystemExit(str(e)) from e
+    with _bus(connect, robot_id) as bus:
+        if select_operator:
+            bus.publish(keys.INTENT_SELECT, select("operator", robot_id))
+        bus.publish(keys.intent("operator"), msg)
+    typer.echo(f"operator intent {deg:g} deg ({frame} frame, ttl {ttl:g} s)")
+
+
+@intent_app.command("say")
+def intent_say(
+    text: str = typer.Argument(..., help='e.g. "go straight, then turn right at the end"'),
+    rate_hz: float = typer.Option(10.0, help="intent publish rate"),
+    straight_s: float = typer.Option(3.0, help="duration of a straight step without 'for ...'"),
+    dry_run: bool = typer.Option(False, help="print the parsed steps and exit"),
+    connect: str = ConnectOpt,
+    robot_id: str = RobotOpt,
+) -> None:
+    """Speak a route: publishes operator intents step by step (selects `operator`). The pose
+    comes from perception/objects; see services/planner/say.py for the grammar."""
+    from services.planner.angles import unit
+    from services.planner.intents import select
+    from services.planner.say import SayError, SayRunner, parse
+    from shared import keys
+    from shared.messages import Intent, PerceptionObjects
+
+    try:
+        steps = parse(text)
+    except SayError as e:
+        raise SystemExit(str(e)) from e
+    for i, s in enumerate(steps):
+        typer.echo(f"step {i + 1}: {s.describe()}")
+    if dry_run:
+        return
+    runner = SayRunner(steps, straight_s=straight_s)
+    with _bus(connect, robot_id) as bus:
+        poses = bus.channel(keys.OBJECTS, PerceptionObjects)
+        bus.publish(keys.INTENT_SELECT, select("operator", robot_id))
+        pose, index = None, -1
+        while True:
+            msg = poses.recv(1.0 / rate_hz)
+            pose = msg.pose if msg is not None else pose
+            if pose is None:
+                continue  # the runner needs the heading at the start of each step
+            angle = runner.update(time.time(), pose)
+            if angle is None:
+                break
+            if runner.index != index:
+                index = runner.index
+                typer.echo(f"-> step {index + 1}: {steps[index].describe()}")
+            bus.publish(
+                keys.intent("operator"),
+                Intent(
+                    robot_id=robot_id,
+                    source="operator",
+                    angle=angle,
+                    ttl_s=3.0 / rate_hz,
+                    vector=unit(angle),
+                ),
+            )
+    typer.echo("done")

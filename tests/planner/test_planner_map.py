@@ -1,0 +1,170 @@
+"""Map builder on a synthetic teach run, Delaunay edges, zero-weight association, map file."""
+
+from __future__ import annotations
+
+import itertools
+
+import msgpack
+import numpy as np
+import pytest
+from scipy.sparse.csgraph import connected_components
+
+from services.planner.builder import build_map, delaunay_edges
+from services.planner.graph import adjacency
+from services.planner.mapfile import load_map, save_map
+from services.planner.synthetic import corridor_traversal
+from services.planner.topomap import MapError
+
+
+@pytest.fixture(scope="module")
+def teach():
+    return corridor_traversal(steps=12, objects_per_side=8, seed=3)
+
+
+@pytest.fixture(scope="module")
+def topo(teach):
+    return build_map(teach, source="synthetic")
+
+
+def brute_force_delaunay(p: np.ndarray) -> set[tuple[int, int]]:
+    """Edges of all triangles whose circumcircle holds no other point (empty-circle test)."""
+    edges: set[tuple[int, int]] = set()
+    for i, j, k in itertools.combinations(range(len(p)), 3):
+        a, b, c = p[i], p[j], p[k]
+        det = 2 * (a[0] * (b[1] - c[1]) + b[0] * (c[1] - a[1]) + c[0] * (a[1] - b[1]))
+        if abs(det) < 1e-9:
+            continue
+        sq = (a**2).sum(), (b**2).sum(), (c**2).sum()
+        ux = (sq[0] * (b[1] - c[1]) + sq[1] * (c[1] - a[1]) + sq[2] * (a[1] - b[1])) / det
+        uy = (sq[0] * (c[0] - b[0]) + sq[1] * (a[0] - c[0]) + sq[2] * (b[0] - a[0])) / det
+        r2 = (a[0] - ux) ** 2 + (a[1] - uy) ** 2
+        others = np.delete(p, [i, j, k], axis=0)
+        if np.all(((others - (ux, uy)) ** 2).sum(axis=1) >= r2 * (1 - 1e-9)):
+            edges.update({(i, j), (j, k), (i, k)})
+    return edges
+
+
+def test_every_object_seen_has_nodes(teach, topo):
+    for t in range(teach.instances.shape[0]):
+        ids, counts = np.unique(teach.instances[t], return_counts=True)
+        seen = set(ids[(ids >= 10) & (counts >= 20)].tolist())
+        assert seen == set(topo.node_instance[topo.node_image == t].tolist()), t
+    assert topo.num_nodes > 50
+
+
+def test_node_points_are_the_object_centres(teach, topo):
+    # Unclipped squares back-project to their true centre up to pixel rounding.
+    err = [
+        np.linalg.norm(topo.node_point[n] - teach.objects[int(topo.node_instance[n])])
+        for n in range(topo.num_nodes)
+        if topo.node_area[n] > 400
+    ]
+    assert len(err) > 10 and np.median(err) < 0.05
+
+
+def test_intra_image_edges_equal_the_delaunay_edges(topo):
+    same = topo.node_image[topo.edge_src] == topo.node_image[topo.edge_dst]
+    for t in range(topo.num_images):
+        nodes = topo.nodes_of_image(t)
+        local = {int(n): i for i, n in enumerate(nodes)}
+        got = {
+            tuple(sorted((local[int(a)], local[int(b)])))
+            for a, b in zip(topo.edge_src[same], topo.edge_dst[same], strict=True)
+            if int(a) in local
+        }
+        centers = topo.node_center[nodes].astype(np.float64)
+        want = (
+            brute_force_delaunay(centers)
+            if len(nodes) > 3
+            else set(itertools.combinations(range(len(nodes)), 2))
+        )
+        assert got == want, t
+    # Intra-image weights are the 3D distances.
+    a, b = topo.edge_src[same], topo.edge_dst[same]
+    np.testing.assert_allclose(
+        topo.edge_weight[same], np.linalg.norm(topo.node_point[a] - topo.node_point[b], axis=1)
+    )
+
+
+def test_zero_weight_edges_join_exactly_the_nodes_of_one_object(topo):
+    zero = topo.edge_weight == 0
+    assert np.all(topo.node_image[topo.edge_src[zero]] != topo.node_image[topo.edge_dst[zero]])
+    assert np.all(
+        topo.node_instance[topo.edge_src[zero]] == topo.node_instance[topo.edge_dst[zero]]
+    )
+    only_zero = adjacency(
+        topo.num_nodes, topo.edge_src[zero], topo.edge_dst[zero], topo.edge_weight[zero]
+    )
+    only_zero.data[:] = 1.0  # connectivity only
+    n_comp, labels = connected_components(only_zero, directed=False)
+    assert n_comp == np.unique(topo.node_instance).size
+    for inst in np.unique(topo.node_instance):
+        assert np.unique(labels[topo.node_instance == inst]).size == 1
+
+
+def test_small_and_degenerate_images():
+    assert delaunay_edges(np.array([[0.0, 0], [1, 0], [0, 1]])) == [(0, 1), (0, 2), (1, 2)]
+    assert delaunay_edges(np.array([[5.0, 5]])) == []
+    # Collinear: Qhull fails; fall back to a chain along the line.
+    assert delaunay_edges(np.array([[3.0, 1], [0, 1], [2, 1], [1, 1]])) == [(0, 2), (1, 3), (2, 3)]
+    # A coincident point is joined to the vertex Qhull merged it into: nothing is isolated.
+    pts = np.array([[0.0, 0], [4, 0], [0, 4], [4, 4], [4, 4]])
+    used = {i for e in delaunay_edges(pts) for i in e}
+    assert used == set(range(5))
+
+
+def test_masks_round_trip(teach, topo):
+    for n in range(0, topo.num_nodes, 7):
+        t, inst = int(topo.node_image[n]), int(topo.node_instance[n])
+        np.testing.assert_array_equal(topo.mask(n), teach.instances[t] == inst)
+
+
+def test_save_load_round_trip(tmp_path, topo):
+    path = save_map(topo, tmp_path / "m.map")
+    back = load_map(path)
+    for name in (
+        "node_image",
+        "node_instance",
+        "node_point",
+        "node_center",
+        "edge_src",
+        "edge_dst",
+        "edge_weight",
+        "image_poses",
+    ):
+        np.testing.assert_array_equal(getattr(back, name), getattr(topo, name))
+    np.testing.assert_array_equal(back.mask(5), topo.mask(5))
+    assert back.intrinsics == topo.intrinsics and back.camera_height == topo.camera_height
+    assert back.scene_seed == topo.scene_seed and back.builder_version == topo.builder_version
+
+
+def test_corrupt_file_names_the_file(tmp_path, topo):
+    path = save_map(topo, tmp_path / "bad.map")
+    path.write_bytes(path.read_bytes()[:1000])
+    with pytest.raises(MapError, match="bad.map"):
+        load_map(path)
+    (tmp_path / "junk.map").write_bytes(b"\xc1\xc1 not msgpack")
+    with pytest.raises(MapError, match="junk.map"):
+        load_map(tmp_path / "junk.map")
+    with pytest.raises(MapError, match="missing.map.*check the path"):
+        load_map(tmp_path / "missing.map")
+
+
+def test_wrong_version_names_file_and_version(tmp_path, topo):
+    path = save_map(topo, tmp_path / "old.map")
+    doc = msgpack.unpackb(path.read_bytes())
+    doc["version"] = 99
+    path.write_bytes(msgpack.packb(doc))
+    with pytest.raises(MapError, match=r"old.map: version 99.*rebuild"):
+        load_map(path)
+
+
+def test_inconsistent_arrays_are_rejected(tmp_path, topo):
+    path = save_map(topo, tmp_path / "edges.map")
+    doc = msgpack.unpackb(path.read_bytes())
+    src = np.frombuffer(doc["arrays"]["edge_src"]["data"], np.int32).copy()
+    src[0] = 10**6
+    doc["arrays"]["edge_src"]["data"] = src.tobytes()
+    path.write_bytes(msgpack.packb(doc))
+    with pytest.raises(MapError, match="edges.map.*edge endpoint"):
+        load_map(path)
