@@ -1,0 +1,62 @@
+"""Typed configuration of the safety service (env prefix `IR_SAFETY_`)."""
+
+from __future__ import annotations
+
+from pydantic import Field, model_validator
+from pydantic_settings import SettingsConfigDict
+
+from shared.service import ServiceConfig
+
+
+class SafetyConfig(ServiceConfig):
+    """Every knob of BEV, refinement, control law and watchdog. Defaults fit the default
+    robot (radius 0.18 m, camera 0.4 m, 320x240 at 120 deg) and the 0.2 m waypoint spacing."""
+
+    model_config = SettingsConfigDict(env_prefix="IR_SAFETY_", extra="ignore")
+
+    # BEV grid (robot frame): cells of `cell` m, `forward` ahead, `behind` back, +-`lateral`.
+    cell: float = Field(0.05, gt=0)
+    forward: float = Field(4.0, gt=0)
+    behind: float = Field(0.5, ge=0)
+    lateral: float = Field(3.0, gt=0)
+    pixel_stride: int = Field(2, ge=1)  # use every n-th pixel row and column
+    max_range: float = Field(4.5, gt=0)  # depth beyond this is ignored (noise, sky)
+    floor_tol: float = Field(0.02, gt=0)  # |height| below this is floor (sim base clears 0.03 m)
+    robot_height: float = Field(0.35, gt=0)  # sim base top is at 0.33 m
+    height_margin: float = Field(0.1, ge=0)  # points above robot_height + margin pass overhead
+    robot_radius: float = Field(0.18, gt=0)
+    inflation_margin: float = Field(0.05, ge=0)  # extra clearance kept from obstacles
+    blind_radius: float = Field(0.35, ge=0)  # unseen cells this close count as free
+    memory_s: float = Field(2.0, ge=0)  # how long seen obstacles are remembered
+    # refinement
+    refine: bool = True  # False: execute the raw waypoint (the paper's no-BEV ablation)
+    waypoint_index: int = -1  # which of the controller's waypoints is executed
+    min_distance: float = Field(0.4, gt=0)  # shorter refined waypoints trigger the side search
+    search_deg: float = Field(60.0, ge=0, le=180)
+    search_step_deg: float = Field(5.0, gt=0)
+    # control law (DESIGN.md 3): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)
+    k_v: float = Field(1.0, gt=0)
+    k_w: float = Field(1.0, gt=0)
+    v_max: float = Field(0.5, gt=0)
+    w_max: float = Field(1.0, gt=0)
+    smoothing: float = Field(0.5, gt=0, le=1)  # weight of the new command; 1 = none
+    brake_horizon_s: float = Field(0.5, ge=0)  # the arc driven this long must be free
+    # watchdog
+    tick_hz: float = Field(20.0, gt=0)
+    waypoint_timeout_s: float = Field(0.5, gt=0)
+    depth_timeout_s: float = Field(0.5, gt=0)
+    publish_bev: bool = True
+    bev_downsample: int = Field(2, ge=1)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> SafetyConfig:
+        if self.blind_radius >= self.min_distance:
+            raise ValueError(
+                f"blind_radius={self.blind_radius} must be < min_distance={self.min_distance}: "
+                "otherwise the assumed-free blind zone alone makes every direction feasible"
+            )
+        if self.floor_tol >= self.robot_height:
+            raise ValueError(
+                f"floor_tol={self.floor_tol} must be < robot_height={self.robot_height}"
+            )
+        return self

@@ -1,0 +1,176 @@
+"""Safety logic (no Zenoh): latest depth frame -> BEV grid, latest waypoints -> refined
+waypoint -> velocity command; a watchdog stops the robot when inputs go stale or the
+controller's liveliness token disappears, and lets it drive again when they return.
+
+Freshness is judged by receive time (`now` of the runtime), not by the upstream stamps, so
+clock offsets between hosts cannot make stale input look fresh. The camera pose of a frame is
+taken as the robot pose (camera on the robot's vertical axis)."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from services.safety.arc_check import limit_speed
+from services.safety.bev import Bev, BevBuilder, BevParams, GridSpec
+from services.safety.config import SafetyConfig
+from services.safety.control_law import Limits, control_law
+from services.safety.memory import ObstacleMemory
+from services.safety.refine import RefineParams, refine_waypoint
+from shared import keys
+from shared.messages import CameraFrame, Message, VelocityCommand, Waypoints
+
+Out = list[tuple[str, Message]]
+
+
+class SafetyLogic:
+    watch = ["controller"]
+
+    def __init__(self, cfg: SafetyConfig | None = None) -> None:
+        self.cfg = cfg = cfg or SafetyConfig()
+        self.inputs = {
+            keys.FRAME: (CameraFrame, "latest"),
+            keys.WAYPOINTS: (Waypoints, "latest"),
+        }
+        self.tick_hz = cfg.tick_hz
+        spec = GridSpec(cfg.cell, cfg.forward, cfg.behind, cfg.lateral)
+        self.builder = BevBuilder(
+            BevParams(
+                spec=spec,
+                pixel_stride=cfg.pixel_stride,
+                max_range=cfg.max_range,
+                floor_tol=cfg.floor_tol,
+                robot_height=cfg.robot_height,
+                height_margin=cfg.height_margin,
+                robot_radius=cfg.robot_radius,
+                inflation_margin=cfg.inflation_margin,
+                blind_radius=cfg.blind_radius,
+            )
+        )
+        self.refine_params = RefineParams(
+            min_distance=cfg.min_distance,
+            search_deg=cfg.search_deg,
+            search_step_deg=cfg.search_step_deg,
+        )
+        self.limits = Limits(cfg.k_v, cfg.k_w, cfg.v_max, cfg.w_max, cfg.smoothing)
+        self.memory = ObstacleMemory(cfg.memory_s)
+        self.bev: Bev | None = None
+        self._frame_at: float | None = None
+        self._waypoints: Waypoints | None = None
+        self._waypoints_at: float | None = None
+        self._controller_alive = True  # the runtime's watch delivers the current state first
+        self._previous = (0.0, 0.0)
+        self.reasons: Counter[str] = Counter()
+
+    # --- inputs -------------------------------------------------------------------------
+    def handle(self, key: str, msg: Message, now: float) -> Out:
+        if key == keys.FRAME:
+            assert isinstance(msg, CameraFrame)
+            remembered = self.memory.recall(msg.pose, msg.stamp)
+            self.bev = self.builder.build(msg.depth, msg.intrinsics, msg.camera_height, remembered)
+            self.memory.add(self.bev.obstacle_xy, msg.pose, msg.stamp)
+            self._frame_at = now
+            return []
+        if key == keys.WAYPOINTS:
+            assert isinstance(msg, Waypoints)
+            self._waypoints, self._waypoints_at = msg, now
+            return [(keys.CMD, self._command(now))]
+        return []
+
+    def tick(self, now: float) -> Out:
+        """Watchdog: while an input is stale, send a stop every tick (the base keeps braking)."""
+        reason = self._stale_reason(now)
+        return [(keys.CMD, self._stop(reason, now))] if reason else []
+
+    def on_health(self, service: str, alive: bool, now: float) -> Out:
+        if service != "controller":
+            return []
+        self._controller_alive = alive
+        if not alive:
+            self._waypoints = None  # its last waypoints must never be executed again
+            return [(keys.CMD, self._stop("controller_lost", now))]
+        return []
+
+    def stats_extra(self) -> dict:
+        return {"reasons": dict(self.reasons), "memory_points": len(self.memory)}
+
+    # --- decisions ----------------------------------------------------------------------
+    def _stale_reason(self, now: float) -> str:
+        if not self._controller_alive:
+            return "controller_lost"
+        if self._waypoints is None or now - self._waypoints_at > self.cfg.waypoint_timeout_s:
+            return "stale_waypoints"
+        if self.bev is None or now - self._frame_at > self.cfg.depth_timeout_s:
+            return "stale_depth"
+        return ""
+
+    def _command(self, now: float) -> VelocityCommand:
+        reason = self._stale_reason(now)
+        if reason:
+            return self._stop(reason, now)
+        wp = self._waypoints
+        row = wp.waypoints[self.cfg.waypoint_index]
+        raw = (float(row[0]), float(row[1]))
+        if not self.cfg.refine:
+            return self._unrefined(wp, raw)
+        ref = refine_waypoint(self.bev, raw, self.refine_params)
+        if ref.stopped:
+            return self._stop(ref.reason, now, raw)
+        v, w = control_law(ref.waypoint, self._previous, self.limits, ref.turn_in_place)
+        v_safe = limit_speed(self.bev, v, w, self.cfg.brake_horizon_s)
+        reason = ref.reason if v_safe == v else f"{ref.reason}+slowed"
+        v = v_safe
+        self._previous = (v, w)
+        self.reasons[reason] += 1
+        return VelocityCommand(
+            **wp.header(),
+            v=v,
+            w=w,
+            raw_waypoint=raw,
+            refined_waypoint=ref.waypoint,
+            refined=ref.refined,
+            stopped=False,
+            reason=reason,
+            bev=self._bev_image(),
+        )
+
+    def _unrefined(self, wp: Waypoints, raw: tuple[float, float]) -> VelocityCommand:
+        """The no-BEV ablation: the control law on the raw waypoint; only the watchdog and
+        the base's own contact stop the robot."""
+        v, w = control_law(raw, self._previous, self.limits, turn_in_place=raw[0] <= 0.0)
+        self._previous = (v, w)
+        self.reasons["unrefined"] += 1
+        return VelocityCommand(**wp.header(), v=v, w=w, raw_waypoint=raw, refined_waypoint=raw,
+                               refined=False, stopped=False, reason="unrefined",
+                               bev=self._bev_image())
+
+    def _stop(
+        self, reason: str, now: float, raw: tuple[float, float] = (0.0, 0.0)
+    ) -> VelocityCommand:
+        # A stop is a fresh decision: stamped now so no consumer drops it as stale.
+        self._previous = (0.0, 0.0)
+        self.reasons[reason] += 1
+        seq = self._waypoints.seq if self._waypoints is not None else 0
+        return VelocityCommand(
+            robot_id=self.cfg.bus.robot_id,
+            seq=seq,
+            stamp=now,
+            v=0.0,
+            w=0.0,
+            raw_waypoint=raw,
+            refined_waypoint=(0.0, 0.0),
+            refined=False,
+            stopped=True,
+            reason=reason,
+            bev=self._bev_image(),
+        )
+
+    def _bev_image(self) -> np.ndarray | None:
+        """Downsampled state grid (max-pooled, so thin obstacles survive) or None."""
+        if not self.cfg.publish_bev or self.bev is None:
+            return None
+        k = self.cfg.bev_downsample
+        s = self.bev.state
+        h, w = s.shape[0] // k * k, s.shape[1] // k * k
+        return np.ascontiguousarray(s[:h, :w].reshape(h // k, k, w // k, k).max(axis=(1, 3)))

@@ -1,0 +1,116 @@
+"""Feasibility-aware waypoint refinement (paper III-D) on a `Bev` grid.
+
+Order of preference, so the controller's intent survives wherever it is safe:
+1. the waypoint and the straight segment to it are free -> returned unchanged (bit-exact);
+2. pulled back to the farthest free point along its own direction, if that is still at
+   least `min_distance` away;
+3. the nearest direction within +-`search_deg` (smallest angular change first; between the
+   two sides, the more open one) that is free for `min_distance`;
+4. nothing feasible: turn in place toward the most open direction (a round base can always
+   rotate on the spot), or stop when no direction is open at all.
+Waypoints with x <= 0 ask for no forward motion (the control law gives v = 0); they pass
+unchanged because rotating in place cannot hit anything.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.safety.bev import Bev
+
+
+@dataclass(frozen=True)
+class RefineParams:
+    min_distance: float = 0.4
+    search_deg: float = 60.0
+    search_step_deg: float = 5.0
+    turn_step_deg: float = 10.0
+    turn_probe: float = 1.0  # how far to look when choosing the most open direction
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """What to execute. `turn_in_place`: rotate toward `waypoint` without translating;
+    `stopped`: neither translate nor rotate."""
+
+    waypoint: tuple[float, float]
+    refined: bool
+    stopped: bool
+    turn_in_place: bool
+    reason: str  # free | rotate | pulled_back | slid | turn_in_place | no_free_space
+
+
+def free_distance(bev: Bev, angles: np.ndarray, max_dist: float) -> np.ndarray:
+    """(A,) distances the robot centre can travel straight along each angle, up to max_dist."""
+    angles = np.atleast_1d(np.asarray(angles, np.float64))
+    n = max(1, int(math.ceil(max_dist / (bev.spec.cell / 2))))
+    t = np.linspace(0.0, max_dist, n + 1)  # (S,)
+    x = np.cos(angles)[:, None] * t[None, :]  # (A, S)
+    y = np.sin(angles)[:, None] * t[None, :]
+    return free_prefix(bev, x, y, np.broadcast_to(t, x.shape))
+
+
+def free_prefix(bev: Bev, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(A,) free length of A sampled paths (A, S) starting at the robot, with path length t.
+
+    A robot already inside the safety margin (`blocked` but not `core`) may leave it: leading
+    margin cells are passable along a path that exits the margin before touching `core`."""
+    a, n1 = x.shape
+    r, c, inside = bev.spec.to_cell(x, y)
+    blocked = bev.blocked[r, c] | ~inside
+    core = bev.core[r, c] & inside
+    lead = np.logical_and.accumulate(blocked, axis=1)  # still in the margin we started in
+    bad = core | (blocked & ~lead)
+    has_bad = bad.any(axis=1)
+    first_bad = np.where(has_bad, bad.argmax(axis=1), n1)
+    rows = np.arange(a)
+    out = np.where(first_bad >= 1, t[rows, np.maximum(first_bad - 1, 0)], 0.0)
+    out = np.where(has_bad, out, t[:, -1])
+    trapped = lead[rows, np.minimum(first_bad, n1 - 1)] & has_bad  # hit core in the margin
+    trapped |= lead[:, -1]  # never leaves the margin
+    return np.where(trapped, 0.0, out)
+
+
+def refine_waypoint(
+    bev: Bev, waypoint: tuple[float, float], params: RefineParams | None = None
+) -> Refinement:
+    """Make `waypoint` (robot frame, metres) feasible on `bev`; see the module docstring."""
+    p = params or RefineParams()
+    x, y = waypoint
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"waypoint {waypoint}: must be finite")
+    if x <= 0.0:
+        return Refinement(waypoint, False, False, False, "rotate")
+    dist, theta = math.hypot(x, y), math.atan2(y, x)
+    along = float(free_distance(bev, np.array([theta]), dist)[0])
+    if along >= dist:
+        return Refinement(waypoint, False, False, False, "free")
+    if along >= p.min_distance:
+        return Refinement(_point(theta, along), True, False, False, "pulled_back")
+
+    k = int(p.search_deg // p.search_step_deg)
+    steps = np.arange(1, k + 1, dtype=np.float64) * math.radians(p.search_step_deg)
+    offsets = np.concatenate([steps, -steps])
+    dists = free_distance(bev, theta + offsets, dist)
+    need = min(p.min_distance, dist)
+    order = np.lexsort((-dists, np.abs(offsets)))  # smallest turn first, then the more open
+    for i in order:
+        if dists[i] >= need:
+            return Refinement(_point(theta + offsets[i], dists[i]), True, False, False, "slid")
+
+    n_turn = int(round(360.0 / p.turn_step_deg))
+    around = theta + np.arange(n_turn) * math.radians(p.turn_step_deg)
+    around = np.arctan2(np.sin(around), np.cos(around))
+    open_d = free_distance(bev, around, p.turn_probe)
+    if open_d.max() <= 0.0:
+        return Refinement((0.0, 0.0), True, True, False, "no_free_space")
+    change = np.abs(np.arctan2(np.sin(around - theta), np.cos(around - theta)))
+    best = np.lexsort((change, -open_d))[0]  # most open, then closest to the intent
+    return Refinement(_point(around[best], open_d[best]), True, False, True, "turn_in_place")
+
+
+def _point(angle: float, dist: float) -> tuple[float, float]:
+    return (float(dist * math.cos(angle)), float(dist * math.sin(angle)))

@@ -1,0 +1,119 @@
+"""SafetyLogic with plain calls: commands, flags, BEV image and the watchdog."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from services.safety.config import SafetyConfig
+from services.safety.logic import SafetyLogic
+from services.safety.synthetic import Box, default_intrinsics, render_depth
+from shared import keys
+from shared.messages import CameraFrame, VelocityCommand, Waypoints
+
+INTR = default_intrinsics()
+
+
+def camera(boxes: list[Box], seq: int, stamp: float) -> CameraFrame:
+    depth = render_depth(boxes, intrinsics=INTR)
+    return CameraFrame(
+        seq=seq,
+        stamp=stamp,
+        depth=depth,
+        instances=np.zeros(depth.shape, np.int32),
+        intrinsics=INTR,
+        camera_height=0.4,
+        pose=(0.0, 0.0, 0.0),
+    )
+
+
+def waypoints(x: float, y: float, seq: int, stamp: float) -> Waypoints:
+    wp = np.zeros((10, 4), np.float32)
+    wp[:, 0] = np.linspace(x / 10, x, 10)
+    wp[:, 1] = np.linspace(y / 10, y, 10)
+    wp[:, 2] = 1.0
+    return Waypoints(seq=seq, stamp=stamp, waypoints=wp)
+
+
+def only_cmd(out) -> VelocityCommand:
+    assert len(out) == 1 and out[0][0] == keys.CMD
+    return out[0][1]
+
+
+def test_free_waypoint_drives_with_raw_waypoint_unchanged() -> None:
+    logic = SafetyLogic(SafetyConfig(smoothing=1.0))
+    assert logic.handle(keys.FRAME, camera([], 1, 100.0), 100.0) == []
+    cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(1.7, 0.2, 1, 100.0), 100.02))
+    raw = (float(np.float32(1.7)), float(np.float32(0.2)))
+    assert cmd.raw_waypoint == raw and cmd.refined_waypoint == raw
+    assert not cmd.refined and not cmd.stopped and cmd.reason == "free"
+    assert cmd.v == 0.5 and cmd.w == pytest.approx(np.arctan2(raw[1], raw[0]))
+    assert cmd.seq == 1 and cmd.stamp == 100.0  # carries the frame's header
+    assert cmd.bev is not None and cmd.bev.dtype == np.uint8 and cmd.bev.shape == (45, 60)
+
+
+def test_wall_ahead_slows_and_flags_refined() -> None:
+    logic = SafetyLogic(SafetyConfig(smoothing=1.0))
+    logic.handle(keys.FRAME, camera([Box(1.0, 1.3, -5, 5)], 1, 0.0), 0.0)
+    cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(2.0, 0.0, 1, 0.0), 0.01))
+    assert cmd.refined and cmd.reason == "pulled_back"
+    assert cmd.refined_waypoint[0] <= 1.0 - 0.18 and cmd.v == pytest.approx(
+        min(cmd.refined_waypoint[0], 0.5)
+    )
+
+
+def test_watchdog_stale_inputs_stop_and_fresh_inputs_resume() -> None:
+    cfg = SafetyConfig(waypoint_timeout_s=0.5, depth_timeout_s=0.3)
+    logic = SafetyLogic(cfg)
+    assert only_cmd(logic.tick(0.0)).reason == "stale_waypoints"  # nothing yet: stop
+    logic.handle(keys.FRAME, camera([], 1, 0.0), 0.0)
+    cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 1, 0.0), 0.0))
+    assert not cmd.stopped and cmd.v > 0
+    assert logic.tick(0.2) == []  # all fresh: the tick stays quiet
+    # Depth stops arriving (waypoints keep coming): stop with the reason.
+    cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 2, 0.35), 0.35))
+    assert cmd.stopped and cmd.v == 0.0 and cmd.w == 0.0 and cmd.reason == "stale_depth"
+    assert cmd.stamp == 0.35  # stop commands are stamped now, never dropped as stale
+    assert only_cmd(logic.tick(0.4)).reason == "stale_depth"
+    # Depth back: drives again (speed ramps from zero again).
+    logic.handle(keys.FRAME, camera([], 3, 0.5), 0.5)
+    cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 3, 0.5), 0.5))
+    assert not cmd.stopped and 0 < cmd.v < 0.5
+    # Waypoints stop: the tick stops the robot.
+    assert only_cmd(logic.tick(1.01)).reason == "stale_waypoints"
+
+
+def test_controller_liveliness_loss_stops_at_once_and_waits_for_it() -> None:
+    logic = SafetyLogic()
+    logic.handle(keys.FRAME, camera([], 1, 0.0), 0.0)
+    logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 1, 0.0), 0.0)
+    assert logic.on_health("perception", False, 0.05) == []
+    cmd = only_cmd(logic.on_health("controller", False, 0.05))
+    assert cmd.stopped and cmd.reason == "controller_lost"
+    # Late waypoints from the dead controller's queue do not move the robot.
+    cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 2, 0.06), 0.06))
+    assert cmd.stopped and cmd.reason == "controller_lost"
+    assert logic.on_health("controller", True, 0.1) == []
+    logic.handle(keys.FRAME, camera([], 3, 0.1), 0.1)
+    cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 3, 0.1), 0.1))
+    assert not cmd.stopped and cmd.v > 0
+    assert logic.stats_extra()["reasons"]["controller_lost"] == 2
+
+
+def test_config_rejects_inconsistent_values() -> None:
+    with pytest.raises(ValueError, match="blind_radius"):
+        SafetyConfig(blind_radius=0.5, min_distance=0.4)
+
+
+def test_config_reads_environment(monkeypatch) -> None:
+    monkeypatch.setenv("IR_SAFETY_V_MAX", "0.3")
+    assert SafetyConfig().v_max == 0.3
+
+
+def test_refine_off_executes_the_raw_waypoint_even_into_a_wall() -> None:
+    # the no-BEV ablation of the paper: the raw waypoint drives, only the base's contact stops it
+    logic = SafetyLogic(SafetyConfig(smoothing=1.0, refine=False))
+    logic.handle(keys.FRAME, camera([Box(1.0, 1.3, -5, 5)], 1, 0.0), 0.0)
+    cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(2.0, 0.0, 1, 0.0), 0.01))
+    assert cmd.reason == "unrefined" and not cmd.refined and not cmd.stopped
+    assert cmd.refined_waypoint == (2.0, 0.0) and cmd.v == 0.5 and cmd.w == 0.0

@@ -1,0 +1,63 @@
+"""Blind-zone policy: obstacles seen a moment ago stay in the grid, registered by pose."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from services.safety.bev import OBSTACLE, BevBuilder
+from services.safety.memory import ObstacleMemory, robot_to_world, world_to_robot
+from services.safety.refine import refine_waypoint
+from services.safety.synthetic import Box, default_intrinsics, render_depth
+
+INTR = default_intrinsics()
+LOW_BOX_WORLD = (1.0, 1.1, -0.2, 0.2, 0.07)  # 7 cm high: invisible once under the lowest ray
+
+
+def frame(pose: tuple[float, float, float]) -> np.ndarray:
+    """Depth of the low box seen from `pose` (only pure translations along x are used)."""
+    x0, x1, y0, y1, top = LOW_BOX_WORLD
+    assert pose[2] == 0.0 and pose[1] == 0.0
+    return render_depth([Box(x0 - pose[0], x1 - pose[0], y0, y1, top)], intrinsics=INTR)
+
+
+def test_pose_transforms_are_inverse() -> None:
+    pts = np.array([[1.0, 0.5], [-2.0, 3.0]])
+    pose = (0.3, -1.2, 2.1)
+    assert np.allclose(world_to_robot(robot_to_world(pts, pose), pose), pts)
+    assert np.allclose(robot_to_world(np.array([[1.0, 0.0]]), (0, 0, math.pi / 2)), [[0, 1]])
+
+
+def test_low_box_in_blind_zone_still_blocks_thanks_to_memory() -> None:
+    builder = BevBuilder()
+    near_pose = (0.85, 0.0, 0.0)  # box now 0.15..0.25 m ahead: under the camera's lowest ray
+    blind = builder.build(frame(near_pose), INTR, 0.4)
+    assert not (blind.state == OBSTACLE).any()  # premise: the camera cannot see it
+    assert refine_waypoint(blind, (1.0, 0.0)).reason == "free"  # without memory: would drive in
+
+    memory = ObstacleMemory(horizon_s=2.0)
+    for t, x in enumerate([0.0, 0.3, 0.6]):  # approach, seeing the box
+        bev = builder.build(frame((x, 0.0, 0.0)), INTR, 0.4, memory.recall((x, 0, 0), t * 0.1))
+        memory.add(bev.obstacle_xy, (x, 0.0, 0.0), t * 0.1)
+    bev = builder.build(frame(near_pose), INTR, 0.4, memory.recall(near_pose, 0.3))
+    res = refine_waypoint(bev, (1.0, 0.0))
+    assert res.reason != "free" and (res.turn_in_place or res.waypoint[0] < 0.1)
+
+
+def test_memory_is_registered_by_pose_and_forgets() -> None:
+    memory = ObstacleMemory(horizon_s=1.0)
+    memory.add(np.array([[1.0, 0.0]]), (0.0, 0.0, 0.0), stamp=10.0)
+    # Turned 90 deg left in place: the point is now on the robot's right.
+    assert np.allclose(memory.recall((0.0, 0.0, math.pi / 2), 10.5), [[0.0, -1.0]])
+    assert len(memory.recall((0.0, 0.0, 0.0), 11.2)) == 0  # older than the horizon
+    memory.add(np.array([[1.0, 0.0]]), (0.0, 0.0, 0.0), stamp=20.0)
+    memory.add(np.array([[2.0, 0.0]]), (0.0, 0.0, 0.0), stamp=5.0)  # time went back: reset
+    assert np.allclose(memory.recall((0.0, 0.0, 0.0), 5.0), [[2.0, 0.0]])
+
+
+def test_current_view_overrides_memory() -> None:
+    builder = BevBuilder()
+    ghost = np.array([[1.5, 0.0]])  # remembered, but the camera now sees free floor there
+    bev = builder.build(render_depth([], intrinsics=INTR), INTR, 0.4, ghost)
+    assert not (bev.state == OBSTACLE).any()
