@@ -1,0 +1,221 @@
+"""Golden numbers for tables.md from hand-made rows, missing cells, SSPL drop, plots, JSONL."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from services.evaluation.episode import EpisodeResult, StepRecord
+from services.evaluation.report import (
+    headline,
+    load_rows,
+    plot_noise,
+    plot_opposite,
+    sspl_drop,
+    summarize_rows,
+    write_tables,
+)
+from services.evaluation.trajectory_plot import plot_trajectory
+from services.planner.builder import build_map
+from services.sim.episodes import make_episodes
+from services.sim.scene import generate_scene
+from services.sim.traversal import render_traversal
+from services.sim.world import Simulator
+
+_n = 0
+
+
+def row(
+    exp: str,
+    method: str,
+    task: str = "imitate",
+    ok: bool = True,
+    ell: float = 10.0,
+    p: float = 10.0,
+    d0: float = 10.0,
+    dt: float = 0.0,
+    steps: int = 100,
+    offset: float = 0.0,
+    **extra,
+) -> dict:
+    """One row exactly as EpisodeResult.row() writes it (plus what the bench adds)."""
+    global _n
+    _n += 1
+    r = EpisodeResult(
+        episode_id=f"{100000 + _n}-{task}-0",
+        scene_seed=100000 + _n,
+        task=task,
+        index=0,
+        method=method,
+        experiment=exp,
+        success=ok,
+        steps=steps,
+        shortest=ell,
+        travelled=p,
+        initial_distance=d0,
+        final_distance=dt,
+        collisions=0,
+        heading_offset_deg=offset,
+    ).row()
+    return {**r, **extra}
+
+
+def three(exp: str, method: str, **kw) -> list[dict]:
+    """2 successes + 1 failure: SR 66.7, SPL (0.8 + 1 + 0) / 3 = 60.0,
+    SSPL (0.8 + 1 + 0.5 * 0.5) / 3 = 68.3, mean steps of successes (100 + 60) / 2 = 80.0."""
+    return [
+        row(exp, method, ok=True, ell=10, p=12.5, steps=100, **kw),
+        row(exp, method, ok=True, ell=8, p=8, d0=8, steps=60, **kw),
+        row(exp, method, ok=False, ell=10, p=20, dt=5, steps=300, **kw),
+    ]
+
+
+@pytest.fixture()
+def rows() -> list[dict]:
+    out = three("main", "intentreact")  # Imitate only: other tasks missing
+    out += [row("main", "objectreact", ok=True, ell=10, p=20, steps=200)]  # 100 / 50 / 50
+    out += three("opposite", "objectreact", offset=0.0)
+    # SSPL 0.2 at +-180: drop = (1 - 0.2 / 0.68333) * 100 = 70.7
+    out += [row("opposite", "objectreact", ok=False, p=10, dt=8, offset=s * 180.0) for s in (1, -1)]
+    out += [row("noise", "intentreact", noise_deg=a) for a in (0, 0, 10)]
+    out += [row("noise", "intentreact", ok=False, dt=10, noise_deg=10)]
+    out += three("ablation", "intentreact")
+    return out
+
+
+def test_summary_golden(rows):
+    s = summarize_rows(rows)[("main", "intentreact", "imitate")]
+    assert s.n == 3
+    assert s.sr == pytest.approx(2 / 3)
+    assert s.spl == pytest.approx(0.6)
+    assert s.sspl == pytest.approx(2.05 / 3)
+    assert s.mean_steps == pytest.approx(80.0)
+    opp = summarize_rows([r for r in rows if r["experiment"] == "opposite"], ("method", "offset"))
+    assert opp[("objectreact", 180)].n == 2  # both signs pooled by magnitude
+    assert opp[("objectreact", 180)].sspl == pytest.approx(0.2)
+
+
+def test_sspl_drop(rows):
+    opp = summarize_rows([r for r in rows if r["experiment"] == "opposite"], ("method", "offset"))
+    ref = opp[("objectreact", 0)]
+    assert sspl_drop(opp[("objectreact", 180)], ref) == pytest.approx((1 - 0.2 / (2.05 / 3)) * 100)
+    assert sspl_drop(ref, ref) == 0.0
+    assert sspl_drop(opp[("objectreact", 180)], None) is None
+
+
+def test_tables_golden(rows, tmp_path):
+    md = write_tables(rows, tmp_path / "tables.md").read_text()
+    lines = md.splitlines()
+    main = next(ln for ln in lines if ln.startswith("| intentreact |") and "·" in ln)
+    assert main == "| intentreact | 66.7 / 60.0 / 68.3 · 80.0 | – | – | – |"
+    assert "| objectreact | 100.0 / 50.0 / 50.0 · 200.0 | – | – | – |" in lines
+    assert "| robohop | – | – | – | – |" in lines  # missing method: dashes, no crash
+    assert "N = 1–3 episodes per cell." in md
+    opp = next(
+        ln
+        for ln in lines
+        if ln.startswith("| objectreact |") and "°" not in ln and " / 0.0 / " in ln
+    )
+    assert opp == "| objectreact | 60.0 / 68.3 / 0.0 / 80.0 | – | – | – | 0.0 / 20.0 / 70.7 / – |"
+    assert "| 0° | 100.0 | 100.0 | 100.0 | 1.00 |" in lines
+    assert "| 10° | 50.0 | 50.0 | 50.0 | 0.50 |" in lines
+    assert "| 5° | – | – | – | – |" in lines
+    assert "| both (IntentReact) | 80.0 | 66.7 | 60.0 | 68.3 |" in lines
+    assert "| Imitate | +10.0 | ≥ +0 | met |" in lines
+    assert "| Shortcut | – | ≥ +10 | – |" in lines
+
+
+def test_headline_opposite_180(rows):
+    rows = rows + [row("opposite", "intentreact", ok=True, ell=10, p=10, offset=180.0)]
+    figures = {name: (d, need) for name, d, need in headline(rows)}
+    assert figures["Opposite 180°"] == (pytest.approx(100.0), 10.0)  # 100 - 0 SPL points
+
+
+def test_empty_rows_do_not_crash(tmp_path):
+    md = write_tables([], tmp_path / "t.md").read_text()
+    assert "N = 0 episodes (no results)." in md
+    assert plot_opposite([], tmp_path / "o.png").stat().st_size > 0
+
+
+def test_plots_write_pngs(rows, tmp_path):
+    rows = rows + [
+        row("opposite", m, offset=o, p=10 + o / 30)
+        for m in ("intentreact", "tango")
+        for o in (0, 60, 120, 150, 180)
+    ]
+    for f in (
+        plot_opposite(rows, tmp_path / "opposite.png"),
+        plot_noise(rows, tmp_path / "noise.png"),
+    ):
+        data = f.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_load_rows_skips_malformed(rows, tmp_path, caplog):
+    good = rows[:4]
+    lines = [json.dumps(r) for r in good[:2]] + ["{not json", json.dumps({"method": "x"}), "[1, 2]"]
+    lines += ["", json.dumps(good[2]), json.dumps(good[3])]
+    path = tmp_path / "results.jsonl"
+    path.write_text("\n".join(lines) + "\n")
+    with caplog.at_level(logging.WARNING):
+        loaded = load_rows(path)
+    assert loaded == good
+    assert "line 3 skipped" in caplog.text and "line 4 skipped" in caplog.text
+    assert "line 5 skipped" in caplog.text and "3 malformed line(s)" in caplog.text
+
+
+def test_load_rows_resume_keeps_last(tmp_path):
+    first = row("main", "tango", ok=False, dt=3)
+    again = {**first, "success": True, "final_distance": 0.0}
+    path = tmp_path / "r.jsonl"
+    path.write_text(json.dumps(first) + "\n" + json.dumps(again) + "\n")
+    assert load_rows(path) == [again]
+    with pytest.raises(FileNotFoundError, match="intentreact bench"):
+        load_rows(tmp_path / "missing.jsonl")
+
+
+def test_trajectory_plot_real_scene(tmp_path):
+    scene = generate_scene(100000)
+    ep = make_episodes(100000, "imitate", 1)[0]
+    route = ep.teach_route[::3]
+    traj = [
+        StepRecord(
+            pose=tuple(float(v) for v in pose),
+            v=0.3,
+            w=0.0,
+            intent=(math.cos(0.5), math.sin(0.5)),
+            intent_valid=i % 2 == 0,
+            refined=False,
+            stopped=False,
+            raw_waypoint=(0.2, 0.0),
+            refined_waypoint=(0.2, 0.0),
+        )
+        for i, pose in enumerate(route)
+    ]
+    travelled = float(np.sum(np.hypot(*np.diff(route[:, :2], axis=0).T)))
+    result = EpisodeResult(
+        episode_id=ep.episode_id,
+        scene_seed=ep.scene_seed,
+        task=ep.task,
+        index=0,
+        method="intentreact",
+        experiment="main",
+        success=True,
+        steps=len(traj),
+        shortest=ep.shortest_path_length,
+        travelled=travelled,
+        initial_distance=ep.shortest_path_length,
+        final_distance=0.0,
+        collisions=0,
+        trajectory=traj,
+    )
+    topo = build_map(render_traversal(Simulator(scene), ep.teach_route[::4]))
+    out = plot_trajectory(scene, ep, result, tmp_path / "traj.png", map_topo=topo, intent_every=2)
+    assert out.read_bytes()[:4] == b"\x89PNG" and out.stat().st_size > 20_000
+    with pytest.raises(ValueError, match="record=True"):
+        plot_trajectory(scene, ep, dataclasses.replace(result, trajectory=[]), tmp_path / "x.png")
