@@ -16,6 +16,7 @@ app = typer.Typer(help="IntentReact: intent-conditioned object-centric navigatio
 SUBAPPS: list[tuple[str, str, str]] = [
     ("map", "services.planner.cli", "map_app"),
     ("intent", "services.planner.cli", "intent_app"),
+    ("sim", "services.sim.cli", "app"),
 ]
 
 

@@ -1,0 +1,37 @@
+"""Simulator service settings (env prefix IR_SIM_)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+from pydantic_settings import SettingsConfigDict
+
+from services.sim.episodes import TASKS
+from shared.service import ServiceConfig
+
+
+class SimServiceConfig(ServiceConfig):
+    model_config = SettingsConfigDict(env_prefix="IR_SIM_", extra="ignore")
+
+    mode: Literal["lockstep", "realtime", "replay"] = "lockstep"
+    scene_seed: int = Field(0, ge=0)  # episode loaded at start (SimReset changes it)
+    task: str = "imitate"
+    episode_index: int = Field(0, ge=0)
+    camera_hz: float = Field(10.0, gt=0)  # realtime/replay frame rate
+    step_dt: float = Field(0.1, gt=0)  # simulated seconds per command in lock-step
+    cmd_timeout_s: float = Field(0.5, gt=0)  # realtime: no command this long -> robot stops
+    resend_s: float = Field(1.0, gt=0)  # lock-step: re-send the frame when no command came
+    max_steps: int = Field(300, gt=0)
+    send_rgb: bool = True
+    width: int = Field(320, ge=8)
+    height: int = Field(240, ge=8)
+    hfov_deg: float = 120.0
+    camera_height: float = 0.4
+    replay_path: str | None = None  # traversal .npz published as a mock camera in replay mode
+
+    def model_post_init(self, _ctx: object) -> None:
+        if self.task not in TASKS:
+            raise ValueError(f"IR_SIM_TASK={self.task!r} is not a task; choose one of {TASKS}")
+        if self.mode == "replay" and not self.replay_path:
+            raise ValueError("IR_SIM_MODE=replay needs IR_SIM_REPLAY_PATH=<traversal .npz>")

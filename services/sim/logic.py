@@ -1,0 +1,172 @@
+"""Simulator service logic (no Zenoh): commands and resets in, camera frames and truth out.
+
+lockstep: each accepted command (whose seq names the latest frame) advances the world by
+step_dt and the next frame is published; a lost frame is re-sent after resend_s.
+realtime: ticks at camera_hz; the latest command runs until cmd_timeout_s, then the base stops.
+replay: publishes a recorded traversal file as a mock camera, ignoring commands.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.sim.config import SimServiceConfig
+from services.sim.episodes import Episode, make_episodes
+from services.sim.geodesic import Geodesic
+from services.sim.scene import generate_scene
+from services.sim.sim_config import SimConfig
+from services.sim.traversal import Traversal, load_traversal
+from services.sim.world import Observation, Simulator
+from shared import keys
+from shared.messages import CameraFrame, Message, SimReset, SimTruth, VelocityCommand
+from shared.service import Reject
+
+Out = list[tuple[str, Message]]
+
+
+class SimLogic:
+    inputs = {keys.CMD: (VelocityCommand, "fifo"), keys.SIM_RESET: (SimReset, "fifo")}
+
+    def __init__(self, cfg: SimServiceConfig) -> None:
+        self.cfg = cfg
+        self.robot_id = cfg.bus.robot_id
+        self.sim_cfg = SimConfig(
+            width=cfg.width,
+            height=cfg.height,
+            hfov_deg=cfg.hfov_deg,
+            camera_height=cfg.camera_height,
+            step_dt=cfg.step_dt,
+        )
+        self.tick_hz = cfg.camera_hz if cfg.mode != "lockstep" else 1.0 / cfg.resend_s
+        self.seq = 0
+        self.sim: Simulator | None = None
+        self.replay: Traversal | None = (
+            load_traversal(cfg.replay_path) if cfg.mode == "replay" else None
+        )
+        self._cmd = (0.0, 0.0)
+        self._cmd_time = -np.inf
+        self._last_frame: CameraFrame | None = None
+        self._last_pub = -np.inf
+        if self.replay is None:
+            self.load(cfg.scene_seed, cfg.task, cfg.episode_index)
+
+    # -- episode ----------------------------------------------------------------------------
+    def load(self, seed: int, task: str, index: int) -> None:
+        if self.sim is None or self.sim.scene.seed != seed:
+            if self.sim is not None:
+                self.sim.close()
+            self.sim = Simulator(generate_scene(seed), self.sim_cfg)
+            self.geo = Geodesic(self.sim.scene)
+        self.episode: Episode = make_episodes(seed, task, index + 1, self.geo)[index]
+        self.sim.reset(self.episode.start_pose)
+        self.step, self.collisions, self.travelled = 0, 0, 0.0
+        self.done = False
+        self._cmd, self._cmd_time = (0.0, 0.0), -np.inf
+
+    def _observe(self, now: float) -> Out:
+        obs: Observation = self.sim.render()
+        d = self.geo.distance_to_object(obs.pose[:2], self.episode.goal_object)
+        success = d == 0.0
+        self.done = success or self.step >= self.cfg.max_steps
+        header = {"robot_id": self.robot_id, "seq": self.seq, "stamp": now}
+        frame = CameraFrame(
+            **header,
+            rgb=obs.rgb if self.cfg.send_rgb else None,
+            depth=obs.depth,
+            instances=obs.instances,
+            intrinsics=obs.intrinsics,
+            camera_height=obs.camera_height,
+            pose=tuple(float(p) for p in obs.pose),
+            episode_id=self.episode.episode_id,
+        )
+        truth = SimTruth(
+            **header,
+            pose=frame.pose,
+            geodesic_to_goal=d,
+            success=success,
+            collisions=self.collisions,
+            step=self.step,
+            episode_id=self.episode.episode_id,
+            done=self.done,
+        )
+        self._last_frame, self._last_pub = frame, now
+        return [(keys.FRAME, frame), (keys.SIM_TRUTH, truth)]
+
+    def _advance(self, v: float, w: float, dt: float) -> None:
+        res = self.sim.step(v, w, dt)
+        self.step += 1
+        self.seq += 1
+        self.collisions += int(res.collided)
+        self.travelled += res.displacement
+
+    # -- runtime hooks ----------------------------------------------------------------------
+    def handle(self, key: str, msg: Message, now: float) -> Out:
+        if key == keys.SIM_RESET:
+            if self.replay is not None:
+                raise Reject("replay_mode", "resets do nothing while replaying a traversal")
+            try:
+                self.load(msg.scene_seed, msg.task, msg.episode_index)
+            except (ValueError, RuntimeError) as e:
+                raise Reject("bad_reset", str(e)) from e
+            self.seq += 1
+            return self._observe(now)
+        if self.replay is not None:
+            return []
+        if self.cfg.mode == "realtime":
+            self._cmd, self._cmd_time = (msg.v, msg.w), now
+            return []
+        if self.done:
+            raise Reject(
+                "episode_done",
+                f"episode {self.episode.episode_id} ended at step {self.step}; send a SimReset",
+            )
+        if msg.seq != self.seq:
+            raise Reject("stale_cmd", f"command for frame {msg.seq}, current frame {self.seq}")
+        self._advance(msg.v, msg.w, self.cfg.step_dt)
+        return self._observe(now)
+
+    def tick(self, now: float) -> Out:
+        if self.replay is not None:
+            return self._replay_frame(now)
+        if self.cfg.mode == "lockstep":
+            # the first frame, and a frame that may have been lost, so the loop never stalls
+            if self._last_frame is None or (
+                not self.done and now - self._last_pub >= self.cfg.resend_s
+            ):
+                return self._observe(now)
+            return []
+        if self.done:
+            return []
+        v, w = self._cmd if now - self._cmd_time <= self.cfg.cmd_timeout_s else (0.0, 0.0)
+        self._advance(v, w, 1.0 / self.cfg.camera_hz)
+        return self._observe(now)
+
+    def _replay_frame(self, now: float) -> Out:
+        t = self.replay
+        i = self.seq % len(t.poses)
+        frame = CameraFrame(
+            robot_id=self.robot_id,
+            seq=self.seq,
+            stamp=now,
+            rgb=t.rgb[i] if self.cfg.send_rgb else None,
+            depth=t.depth[i],
+            instances=t.instances[i],
+            intrinsics=tuple(float(x) for x in t.intrinsics),
+            camera_height=t.camera_height,
+            pose=tuple(float(p) for p in t.poses[i]),
+            episode_id=f"replay-{t.scene_seed}",
+        )
+        self.seq += 1
+        return [(keys.FRAME, frame)]
+
+    def stats_extra(self) -> dict:
+        if self.replay is not None:
+            return {"mode": "replay", "frame": self.seq}
+        return {
+            "mode": self.cfg.mode,
+            "episode_id": self.episode.episode_id,
+            "step": self.step,
+            "collisions": self.collisions,
+            "travelled": round(self.travelled, 3),
+            "done": self.done,
+        }

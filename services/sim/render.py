@@ -1,0 +1,154 @@
+"""Offscreen MuJoCo rendering: rgb uint8, metric z-depth float32 and instance ids int32.
+
+Colour and depth come from one render pass, segmentation from a second. The GL backend is
+MUJOCO_GL when set; otherwise EGL, then OSMesa, probed once in a child process (PyOpenGL fixes
+its platform at first import, so a failed EGL attempt cannot fall back inside this process).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+BACKENDS = ("egl", "osmesa")
+_PROBE = "import mujoco; from mujoco.{b} import GLContext; c = GLContext(8, 8); c.make_current(); c.free()"
+
+
+class RenderBackendError(RuntimeError):
+    pass
+
+
+def select_gl_backend() -> str:
+    """Pick and export MUJOCO_GL before mujoco is imported; raise with what to install if none works."""
+    chosen = os.environ.get("MUJOCO_GL")
+    if chosen:
+        return chosen
+    errors = []
+    for b in BACKENDS:
+        env = {**os.environ, "MUJOCO_GL": b, "PYOPENGL_PLATFORM": b}
+        proc = subprocess.run(
+            [sys.executable, "-c", _PROBE.format(b=b)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        if proc.returncode == 0:
+            os.environ["MUJOCO_GL"] = b
+            os.environ.setdefault("PYOPENGL_PLATFORM", b)
+            return b
+        errors.append(
+            f"{b}: {proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else 'failed'}"
+        )
+    raise RenderBackendError(
+        "no offscreen OpenGL backend works (" + "; ".join(errors) + "). Install Mesa EGL "
+        "(apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri) or OSMesa (libosmesa6), or set MUJOCO_GL."
+    )
+
+
+if "mujoco" not in sys.modules:
+    select_gl_backend()
+import mujoco  # noqa: E402
+
+
+def instance_table(model: mujoco.MjModel) -> np.ndarray:
+    """Model geom id -> instance id, from the geom names written by services.sim.mjcf."""
+    from services.sim.shapes import CEILING_ID, DOOR_FRAME_ID, FLOOR_ID, NOTHING_ID, WALL_ID
+
+    fixed = {"floor": FLOOR_ID, "ceiling": CEILING_ID, "wall": WALL_ID, "door": DOOR_FRAME_ID}
+    table = np.full(model.ngeom, NOTHING_ID, dtype=np.int32)
+    for g in range(model.ngeom):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        if name.startswith("inst"):
+            table[g] = int(name[4:].split("_")[0])
+        else:
+            table[g] = fixed.get(name.split("_")[0], NOTHING_ID)
+    return table
+
+
+class Renderer:
+    """Renders the model's camera `camera` at a pose set by `set_camera`."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        width: int,
+        height: int,
+        camera: str = "eye",
+        hidden_groups: tuple[int, ...] = (3,),
+    ):
+        if model.vis.global_.offwidth < width or model.vis.global_.offheight < height:
+            raise ValueError(
+                f"render size {width}x{height} exceeds the model offscreen buffer; set <visual><global offwidth offheight>"
+            )
+        self.model, self.width, self.height = model, width, height
+        try:
+            self._gl = mujoco.GLContext(width, height)
+            self._gl.make_current()
+        except Exception as e:  # the backend fixed at mujoco import cannot open a context
+            raise RenderBackendError(
+                f"MuJoCo cannot open an offscreen GL context with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} ({e}); "
+                "set MUJOCO_GL=egl (or osmesa), or import services.sim.render before mujoco"
+            ) from e
+        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        # Reversed depth keeps float precision far from the camera.
+        self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._scene = mujoco.MjvScene(model, maxgeom=model.ngeom + 10)
+        self._opt = mujoco.MjvOption()
+        for g in hidden_groups:
+            self._opt.geomgroup[g] = 0
+        self._cam = mujoco.MjvCamera()
+        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._cam.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        self._table = instance_table(model)
+        self._scene_geom_to_instance: np.ndarray | None = None
+        extent = model.stat.extent
+        self._near, self._far = model.vis.map.znear * extent, model.vis.map.zfar * extent
+        self._rgb = np.empty((height, width, 3), dtype=np.uint8)
+        self._raw = np.empty((height, width), dtype=np.float32)
+        self._seg = np.empty((height, width, 3), dtype=np.uint8)
+
+    def _segment_lookup(self) -> np.ndarray:
+        """Scene geom index + 1 -> instance id; the scene's geom order only changes with ngeom."""
+        n = self._scene.ngeom
+        if self._scene_geom_to_instance is None or len(self._scene_geom_to_instance) != n + 1:
+            lut = np.zeros(n + 1, dtype=np.int32)
+            for i in range(n):
+                g = self._scene.geoms[i]
+                if g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                    lut[i + 1] = self._table[g.objid]
+            self._scene_geom_to_instance = lut
+        return self._scene_geom_to_instance
+
+    def render(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rgb (H,W,3) uint8, z-depth (H,W) float32 metres, instances (H,W) int32), row 0 = top."""
+        self._gl.make_current()
+        mujoco.mjv_updateScene(
+            self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene
+        )
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+        mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        mujoco.mjr_readPixels(self._rgb, self._raw, self._rect, self._ctx)
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        mujoco.mjr_readPixels(self._seg, None, self._rect, self._ctx)
+        # ZEROFAR: raw = near * (far - z) / (z * (far - near))  ->  z = near * far / (raw * (far - near) + near)
+        depth = (self._near * self._far) / (self._raw[::-1] * (self._far - self._near) + self._near)
+        seg = self._seg[::-1].astype(np.int32)
+        index = seg[..., 0] + (seg[..., 1] << 8) + (seg[..., 2] << 16)
+        lut = self._segment_lookup()
+        instances = lut[np.clip(index, 0, len(lut) - 1)]
+        return self._rgb[::-1].copy(), depth.astype(np.float32), instances
+
+    def close(self) -> None:
+        if self._ctx is not None:
+            self._ctx.free()
+            self._gl.free()
+            self._ctx = None

@@ -1,0 +1,105 @@
+"""Top-down PNG of a scene: walls, doors, objects with ids, and per-task teach route, start and goal."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.patches as mpatches  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
+
+from services.sim.shapes import Scene  # noqa: E402
+
+TASK_COLOURS = {
+    "imitate": "tab:blue",
+    "alt_goal": "tab:orange",
+    "shortcut": "tab:green",
+    "reverse": "tab:red",
+    "opposite": "tab:purple",
+}
+
+
+def draw_scene(
+    scene: Scene, episodes: Sequence[object] = (), path: str | Path = "scene.png"
+) -> Path:
+    """Write the PNG; `episodes` are services.sim.episodes.Episode (duck typed to avoid a cycle)."""
+    b = scene.bounds
+    fig, ax = plt.subplots(figsize=(max(6.0, b.width * 0.7), max(4.0, b.height * 0.7)), dpi=110)
+    for room in scene.rooms:
+        r = room.bounds
+        ax.add_patch(
+            mpatches.Rectangle(
+                (r.xmin, r.ymin),
+                r.width,
+                r.height,
+                color="0.96" if room.name == "corridor" else "0.9",
+                zorder=0,
+            )
+        )
+        ax.text(r.xmin + 0.15, r.ymax - 0.3, room.name, fontsize=7, color="0.5")
+    for wall in scene.walls:
+        ax.add_patch(
+            mpatches.Rectangle(
+                (wall.xmin, wall.ymin), wall.width, wall.height, color="black", zorder=2
+            )
+        )
+    for door in scene.doors:
+        x, y = door.center
+        dx, dy = (door.width / 2, 0.0) if door.axis == "x" else (0.0, door.width / 2)
+        ax.plot([x - dx, x + dx], [y - dy, y + dy], color="saddlebrown", lw=3, zorder=3)
+    for obj in scene.objects:
+        fp = obj.footprint()
+        ax.add_patch(
+            mpatches.Rectangle(
+                (fp.xmin, fp.ymin),
+                fp.width,
+                fp.height,
+                fc=obj.geoms[0].rgba[:3],
+                ec="0.2",
+                lw=0.5,
+                zorder=4,
+            )
+        )
+        ax.text(*obj.position, f"{obj.id}", fontsize=6, ha="center", va="center", zorder=5)
+        ax.text(
+            obj.position[0],
+            obj.position[1] - 0.18,
+            obj.category,
+            fontsize=4,
+            ha="center",
+            va="center",
+            zorder=5,
+        )
+    for ep in episodes:
+        col = TASK_COLOURS.get(ep.task, "k")
+        route = ep.teach_route
+        ax.plot(
+            route[:, 0],
+            route[:, 1],
+            color=col,
+            lw=1.2,
+            alpha=0.8,
+            zorder=6,
+            label=f"{ep.task} teach",
+        )
+        x, y, yaw = ep.start_pose
+        ax.plot(x, y, "o", color=col, ms=6, zorder=7)
+        ax.arrow(x, y, 0.5 * math.cos(yaw), 0.5 * math.sin(yaw), color=col, width=0.03, zorder=7)
+        ax.plot(*ep.goal_xy, "*", color=col, ms=12, mec="k", zorder=7)
+    ax.set_xlim(b.xmin - 0.3, b.xmax + 0.3)
+    ax.set_ylim(b.ymin - 0.3, b.ymax + 0.3)
+    ax.set_aspect("equal")
+    ax.set_title(
+        f"scene {scene.seed} ({len(scene.objects)} objects{', symmetric' if scene.symmetric else ''})",
+        fontsize=9,
+    )
+    if episodes:
+        ax.legend(fontsize=6, loc="upper right")
+    out = Path(path)
+    fig.savefig(out, bbox_inches="tight")
+    plt.close(fig)
+    return out

@@ -1,0 +1,109 @@
+"""The simulated robot in a scene: unicycle base with real contact, and its cameras."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.sim.mjcf import scene_to_mjcf
+from services.sim.render import (
+    Renderer,  # selects the GL backend before mujoco is imported
+    mujoco,
+)
+from services.sim.shapes import Scene
+from services.sim.sim_config import SimConfig
+
+
+@dataclass(frozen=True)
+class StepResult:
+    pose: np.ndarray  # (3,) x, y, yaw
+    collided: bool  # robot touched a wall or furniture during the step
+    displacement: float  # metres travelled in the plane during the step
+
+
+@dataclass(frozen=True)
+class Observation:
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32 z-depth metres
+    instances: np.ndarray  # (H, W) int32 instance ids
+    pose: np.ndarray  # (3,) camera pose x, y, yaw
+    intrinsics: tuple[float, float, float, float]
+    camera_height: float
+
+
+def wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+class Simulator:
+    """MuJoCo world for one scene. Not thread safe: one Simulator per thread."""
+
+    def __init__(self, scene: Scene, cfg: SimConfig | None = None):
+        self.scene, self.cfg = scene, cfg or SimConfig()
+        self.model = mujoco.MjModel.from_xml_string(scene_to_mjcf(scene, self.cfg))
+        self.data = mujoco.MjData(self.model)
+        self._robot_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "robot")
+        self._cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, "eye")
+        self._renderer: Renderer | None = None
+
+    # -- base -------------------------------------------------------------------------------
+    @property
+    def pose(self) -> np.ndarray:
+        q = self.data.qpos
+        return np.array([q[0], q[1], wrap_angle(float(q[2]))])
+
+    def reset(self, pose: tuple[float, float, float] | np.ndarray) -> np.ndarray:
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:3] = np.asarray(pose, dtype=np.float64)
+        mujoco.mj_forward(self.model, self.data)
+        return self.pose
+
+    def _in_contact(self) -> bool:
+        c = self.data.contact
+        n = self.data.ncon
+        return bool(
+            n and np.any((c.geom1[:n] == self._robot_geom) | (c.geom2[:n] == self._robot_geom))
+        )
+
+    def step(self, v: float, w: float, dt: float | None = None) -> StepResult:
+        """Drive with forward speed v (m/s) and turn rate w (rad/s) for dt seconds."""
+        dt = self.cfg.step_dt if dt is None else dt
+        n = max(1, round(dt / self.cfg.physics_dt))
+        collided, travelled = False, 0.0
+        prev = self.data.qpos[:2].copy()
+        for _ in range(n):
+            yaw = float(self.data.qpos[2])
+            # unicycle: commanded body velocity expressed in the world frame of the slide joints
+            self.data.ctrl[:] = (v * math.cos(yaw), v * math.sin(yaw), w)
+            mujoco.mj_step(self.model, self.data)
+            collided |= self._in_contact()
+            cur = self.data.qpos[:2]
+            travelled += float(np.hypot(*(cur - prev)))
+            prev = cur.copy()
+        return StepResult(self.pose, collided, travelled)
+
+    # -- camera -----------------------------------------------------------------------------
+    def render(
+        self, pose: np.ndarray | None = None, camera_height: float | None = None
+    ) -> Observation:
+        """Render at `pose` (default: the robot's) and `camera_height` (default: robot camera)."""
+        pose = self.pose if pose is None else np.asarray(pose, dtype=np.float64)
+        h = self.cfg.camera_height if camera_height is None else float(camera_height)
+        if self._renderer is None:
+            self._renderer = Renderer(self.model, self.cfg.width, self.cfg.height)
+        x, y, yaw = (float(p) for p in pose)
+        c, s = math.cos(yaw), math.sin(yaw)
+        # MuJoCo camera looks along its -z with +y up; columns of xmat = camera x, y, z axes in world
+        cam_x, cam_y, cam_z = (s, -c, 0.0), (0.0, 0.0, 1.0), (-c, -s, 0.0)
+        mujoco.mj_kinematics(self.model, self.data)
+        self.data.cam_xpos[self._cam_id] = (x, y, h)
+        self.data.cam_xmat[self._cam_id] = np.array([cam_x, cam_y, cam_z]).T.reshape(-1)
+        rgb, depth, instances = self._renderer.render(self.data)
+        return Observation(rgb, depth, instances, pose.copy(), self.cfg.intrinsics, h)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

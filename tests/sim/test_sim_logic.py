@@ -1,0 +1,62 @@
+"""Sim service logic without Zenoh: lock-step seq discipline, realtime stop-on-timeout."""
+
+import numpy as np
+import pytest
+
+from services.sim.config import SimServiceConfig
+from services.sim.logic import SimLogic
+from shared import keys
+from shared.messages import CameraFrame, SimReset, SimTruth, VelocityCommand
+from shared.service import Reject
+
+
+def logic(**kw) -> SimLogic:
+    return SimLogic(SimServiceConfig(width=80, height=60, **kw))
+
+
+def frame_of(out) -> tuple[CameraFrame, SimTruth]:
+    d = dict(out)
+    return d[keys.FRAME], d[keys.SIM_TRUTH]
+
+
+def test_lockstep_steps_once_per_command_and_rejects_stale() -> None:
+    lg = logic()
+    f, t = frame_of(lg.tick(0.0))
+    assert f.depth.shape == (60, 80) and t.step == 0 and t.geodesic_to_goal >= 5.0
+    f1, t1 = frame_of(
+        lg.handle(keys.CMD, VelocityCommand(robot_id="robot0", seq=f.seq, v=0.4, w=0.0), 0.1)
+    )
+    assert f1.seq == f.seq + 1 and t1.step == 1
+    assert np.hypot(f1.pose[0] - f.pose[0], f1.pose[1] - f.pose[1]) > 0.01
+    with pytest.raises(Reject, match="stale_cmd"):
+        lg.handle(keys.CMD, VelocityCommand(robot_id="robot0", seq=f.seq, v=0.4, w=0.0), 0.2)
+    assert lg.tick(0.3) == []  # nothing to re-send yet
+    assert frame_of(lg.tick(5.0))[0].seq == f1.seq  # lost frame re-sent, same seq
+
+
+def test_reset_is_deterministic() -> None:
+    a, b = logic(), logic()
+    fa, _ = frame_of(
+        a.handle(keys.SIM_RESET, SimReset(robot_id="robot0", scene_seed=2, task="reverse"), 0.0)
+    )
+    fb, _ = frame_of(
+        b.handle(keys.SIM_RESET, SimReset(robot_id="robot0", scene_seed=2, task="reverse"), 9.0)
+    )
+    assert (
+        np.array_equal(fa.depth, fb.depth) and fa.pose == fb.pose and fa.episode_id == "2-reverse-0"
+    )
+
+
+def test_realtime_stops_without_commands() -> None:
+    lg = logic(mode="realtime", camera_hz=10.0, cmd_timeout_s=0.3)
+    start = lg.sim.pose.copy()
+    lg.handle(keys.CMD, VelocityCommand(robot_id="robot0", seq=0, v=0.0, w=0.5), 0.0)
+    lg.tick(0.1)
+    turned = lg.sim.pose.copy()
+    assert abs(turned[2] - start[2]) > 0.02
+    lg.tick(1.0)  # the command is 1 s old: the base stops within this tick
+    before = lg.sim.pose.copy()
+    for now in (1.1, 1.2, 1.3):
+        lg.tick(now)
+    assert np.allclose(lg.sim.pose, before, atol=1e-4)
+    assert lg.step == 5
