@@ -189,6 +189,9 @@ class VelocityCommand(Message):
 class SimTruth(Message):
     pose: Pose
     geodesic_to_goal: float = 0.0
+    initial_distance: float = 0.0  # d_0
+    shortest: float = 0.0  # l: shortest geodesic path length of the episode
+    travelled: float = 0.0  # p so far
     success: bool = False
     collisions: int = 0
     step: int = 0
@@ -200,6 +203,7 @@ class SimReset(Message):
     scene_seed: int
     task: str = "imitate"
     episode_index: int = 0
+    heading_offset_deg: float | None = None  # rotate the start heading (the Opposite task)
 
 
 class ServiceStats(Message):

@@ -18,6 +18,7 @@ class SimServiceConfig(ServiceConfig):
     scene_seed: int = Field(0, ge=0)  # episode loaded at start (SimReset changes it)
     task: str = "imitate"
     episode_index: int = Field(0, ge=0)
+    heading_offset_deg: float | None = None  # rotate the start heading, e.g. 180 (Opposite)
     camera_hz: float = Field(10.0, gt=0)  # realtime/replay frame rate
     step_dt: float = Field(0.1, gt=0)  # simulated seconds per command in lock-step
     cmd_timeout_s: float = Field(0.5, gt=0)  # realtime: no command this long -> robot stops

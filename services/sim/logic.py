@@ -8,6 +8,10 @@ replay: publishes a recorded traversal file as a mock camera, ignoring commands.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+from collections import deque
+
 import numpy as np
 
 from services.sim.config import SimServiceConfig
@@ -47,17 +51,29 @@ class SimLogic:
         self._cmd_time = -np.inf
         self._last_frame: CameraFrame | None = None
         self._last_pub = -np.inf
+        self.latency_ms: deque[float] = deque(maxlen=1024)  # camera stamp -> command received
         if self.replay is None:
-            self.load(cfg.scene_seed, cfg.task, cfg.episode_index)
+            self.load(cfg.scene_seed, cfg.task, cfg.episode_index, cfg.heading_offset_deg)
 
     # -- episode ----------------------------------------------------------------------------
-    def load(self, seed: int, task: str, index: int) -> None:
+    def load(
+        self, seed: int, task: str, index: int, heading_offset_deg: float | None = None
+    ) -> None:
         if self.sim is None or self.sim.scene.seed != seed:
             if self.sim is not None:
                 self.sim.close()
             self.sim = Simulator(generate_scene(seed), self.sim_cfg)
             self.geo = Geodesic(self.sim.scene)
         self.episode: Episode = make_episodes(seed, task, index + 1, self.geo)[index]
+        if heading_offset_deg is not None:
+            pose = np.array(self.episode.start_pose, dtype=np.float64)
+            pose[2] = math.remainder(pose[2] + math.radians(heading_offset_deg), 2 * math.pi)
+            self.episode = dataclasses.replace(
+                self.episode, start_pose=pose, heading_offset_deg=float(heading_offset_deg)
+            )
+        self.initial_distance = self.geo.distance_to_object(
+            self.episode.start_pose[:2], self.episode.goal_object
+        )
         self.sim.reset(self.episode.start_pose)
         self.step, self.collisions, self.travelled = 0, 0, 0.0
         self.done = False
@@ -83,6 +99,9 @@ class SimLogic:
             **header,
             pose=frame.pose,
             geodesic_to_goal=d,
+            initial_distance=self.initial_distance,
+            shortest=self.episode.shortest_path_length,
+            travelled=self.travelled,
             success=success,
             collisions=self.collisions,
             step=self.step,
@@ -105,13 +124,15 @@ class SimLogic:
             if self.replay is not None:
                 raise Reject("replay_mode", "resets do nothing while replaying a traversal")
             try:
-                self.load(msg.scene_seed, msg.task, msg.episode_index)
+                self.load(msg.scene_seed, msg.task, msg.episode_index, msg.heading_offset_deg)
             except (ValueError, RuntimeError) as e:
                 raise Reject("bad_reset", str(e)) from e
             self.seq += 1
             return self._observe(now)
         if self.replay is not None:
             return []
+        if not msg.stopped:  # stops are stamped when decided, not by a camera frame
+            self.latency_ms.append((now - msg.stamp) * 1e3)
         if self.cfg.mode == "realtime":
             self._cmd, self._cmd_time = (msg.v, msg.w), now
             return []
@@ -169,4 +190,10 @@ class SimLogic:
             "collisions": self.collisions,
             "travelled": round(self.travelled, 3),
             "done": self.done,
+            "loop_latency_ms_p50": _pct(self.latency_ms, 50),
+            "loop_latency_ms_p99": _pct(self.latency_ms, 99),
         }
+
+
+def _pct(values: deque[float], q: float) -> float:
+    return round(float(np.percentile(values, q)), 3) if values else 0.0

@@ -60,3 +60,16 @@ def test_realtime_stops_without_commands() -> None:
         lg.tick(now)
     assert np.allclose(lg.sim.pose, before, atol=1e-4)
     assert lg.step == 5
+
+
+def test_reset_with_heading_offset_turns_the_start_and_reports_latency() -> None:
+    lg = logic()
+    _, t0 = frame_of(lg.handle(keys.SIM_RESET, SimReset(scene_seed=3, task="imitate"), 0.0))
+    f, t = frame_of(
+        lg.handle(keys.SIM_RESET, SimReset(scene_seed=3, task="imitate", heading_offset_deg=180), 0.0)
+    )
+    assert t.pose[:2] == t0.pose[:2]
+    assert abs(abs(np.angle(np.exp(1j * (t.pose[2] - t0.pose[2])))) - np.pi) < 1e-9
+    assert t.shortest > 0 and t.initial_distance >= 5.0 and t.travelled == 0.0
+    lg.handle(keys.CMD, VelocityCommand(seq=f.seq, stamp=10.0, v=0.3, w=0.0), 10.04)
+    assert lg.stats_extra()["loop_latency_ms_p50"] == pytest.approx(40.0, abs=1e-6)
