@@ -62,7 +62,10 @@ def teach(
     scene = generate_scene(seed)
     ep = make_episodes(seed, task, index + 1, Geodesic(scene))[index]
     sim = Simulator(scene)
-    path = save_traversal(output, render_traversal(sim, ep.teach_route))
+    path = save_traversal(
+        output,
+        render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object),
+    )
     sim.close()
     typer.echo(
         f"wrote {path}: episode {ep.episode_id}, goal object {ep.goal_object}, l = {ep.shortest_path_length:.2f} m"

@@ -3,7 +3,8 @@
 A 16-connected grid graph (axis, diagonal and knight moves, none cutting a blocked corner)
 searched with scipy's Dijkstra; knight moves keep grid paths within ~3% of Euclidean length.
 The distance to an object is the distance to its goal region: the reachable free cells within
-`goal_radius` (1 m) of the object's footprint, the success region of the benchmark.
+`goal_radius` (1 m) of the object's footprint with a clear line to it, the success region of
+the benchmark.
 """
 
 from __future__ import annotations
@@ -103,12 +104,21 @@ class Geodesic:
         return self._fields[key]
 
     def goal_region(self, object_id: int) -> np.ndarray:
-        """Node indices of the free cells within goal_radius of the object's footprint."""
+        """Node indices of the free cells within goal_radius of the object's footprint that see
+        it: a straight segment to the nearest footprint cell crosses no other obstacle, so a
+        cell on the far side of a wall the object stands against is not "at the goal"."""
         mask = Grid(np.zeros_like(self.free), self.occupancy.origin, self.resolution)
         for g in self.scene.object_by_id(object_id).geoms:
             paint_geom(mask, g, robot_top=np.inf)
-        near = ndimage.distance_transform_edt(~mask.occupied) * self.resolution <= self.goal_radius
-        return self.node[near & self.free]
+        dist, (near_r, near_c) = ndimage.distance_transform_edt(~mask.occupied, return_indices=True)
+        rows, cols = np.nonzero((dist * self.resolution <= self.goal_radius) & self.free)
+        tr, tc = near_r[rows, cols], near_c[rows, cols]
+        t = np.linspace(0.0, 1.0, 2 + int(np.ceil(self.goal_radius / self.resolution)))[:, None]
+        sr = np.rint(rows + t * (tr - rows)).astype(np.intp)  # (samples, cells)
+        sc = np.rint(cols + t * (tc - cols)).astype(np.intp)
+        blockers = self.occupancy.occupied & ~mask.occupied
+        sees = ~blockers[sr, sc].any(axis=0)
+        return self.node[rows[sees], cols[sees]]
 
     # -- public API -------------------------------------------------------------------------
     def distance_field(self, goal_xy: tuple[float, float]) -> np.ndarray:

@@ -39,15 +39,40 @@ def frame_poses(route: np.ndarray, spacing: float = FRAME_SPACING) -> np.ndarray
     return route[keep]
 
 
+GLANCE_MIN_PIXELS = 50  # the goal counts as imaged when it covers this many pixels
+GLANCE_CANDIDATES = 12  # route poses tried, nearest to the goal first
+
+
 def render_traversal(
     sim: object,
     route: np.ndarray,
     spacing: float = FRAME_SPACING,
     camera_height: float | None = None,
+    look_at: tuple[float, float] | None = None,
+    look_object: int | None = None,
 ) -> Traversal:
-    """Render `route` with a services.sim.world.Simulator at the mapping camera height."""
+    """Render `route` with a services.sim.world.Simulator at the mapping camera height.
+
+    With `look_at`/`look_object` (the episode's goal), the teach run also glances at the goal
+    from the nearest route pose that can see it, as a mapping operator would: the goal must
+    be in the map for the planner to plan to it (Reverse goals lie behind the first frame,
+    Alt Goal objects beside the route)."""
     h = sim.cfg.map_camera_height if camera_height is None else camera_height
-    obs = [sim.render(pose=p, camera_height=h) for p in frame_poses(route, spacing)]
+    poses = frame_poses(route, spacing)
+    obs = [sim.render(pose=p, camera_height=h) for p in poses]
+    if look_at is not None and look_object is not None:
+        seen = max(int((o.instances == look_object).sum()) for o in obs)
+        if seen < GLANCE_MIN_PIXELS:
+            gx, gy = look_at
+            order = np.argsort(np.hypot(poses[:, 0] - gx, poses[:, 1] - gy))
+            for i in order[:GLANCE_CANDIDATES]:
+                x, y = poses[i, :2]
+                glance = sim.render(
+                    pose=np.array([x, y, np.arctan2(gy - y, gx - x)]), camera_height=h
+                )
+                if int((glance.instances == look_object).sum()) >= GLANCE_MIN_PIXELS:
+                    obs.insert(int(i) + 1, glance)
+                    break
     return Traversal(
         rgb=np.stack([o.rgb for o in obs]),
         depth=np.stack([o.depth for o in obs]),

@@ -66,7 +66,9 @@ def test_reset_with_heading_offset_turns_the_start_and_reports_latency() -> None
     lg = logic()
     _, t0 = frame_of(lg.handle(keys.SIM_RESET, SimReset(scene_seed=3, task="imitate"), 0.0))
     f, t = frame_of(
-        lg.handle(keys.SIM_RESET, SimReset(scene_seed=3, task="imitate", heading_offset_deg=180), 0.0)
+        lg.handle(
+            keys.SIM_RESET, SimReset(scene_seed=3, task="imitate", heading_offset_deg=180), 0.0
+        )
     )
     assert t.pose[:2] == t0.pose[:2]
     assert abs(abs(np.angle(np.exp(1j * (t.pose[2] - t0.pose[2])))) - np.pi) < 1e-9

@@ -1,0 +1,80 @@
+"""The four services' logic for one method and one episode, wired in-process exactly as the
+bus wires them, and the teach-run map each episode navigates by (built once, cached)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from services.controller.config import ControllerConfig
+from services.controller.logic import ControllerLogic
+from services.evaluation.methods import Method
+from services.perception.config import PerceptionConfig
+from services.perception.logic import PerceptionLogic
+from services.planner.builder import build_map
+from services.planner.config import PlannerConfig
+from services.planner.logic import PlannerLogic
+from services.planner.mapfile import save_map
+from services.safety.config import SafetyConfig
+from services.safety.logic import SafetyLogic
+from services.sim.episodes import Episode
+from services.sim.traversal import render_traversal
+from services.sim.world import Simulator
+from shared.inproc import InProcess
+from shared.service import ServiceConfig
+
+
+@dataclass(frozen=True)
+class StackOptions:
+    intent_bias_deg: float = 0.0  # paper §IV-D intent noise: constant bias per episode
+    threads: int = 1  # torch threads per worker (2 workers on 2 cores)
+
+
+def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
+    """The episode's teach-run map, built from a rendered traversal on first use."""
+    path = cache_dir / f"{ep.scene_seed}-{ep.task}-{ep.index}.map"
+    if not path.exists():
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
+        tmp = path.with_suffix(".tmp")
+        save_map(build_map(trav, source=f"episode {ep.episode_id}"), tmp)
+        tmp.replace(path)  # atomic: parallel workers never read half a map
+    return path
+
+
+def service_configs(method: Method, map_path: Path, goal_object: int, opts: StackOptions) -> dict:
+    """The typed configs the services would read from their environment for this run."""
+    common = {"max_age_s": 0.0}  # lock-step: wall-clock staleness does not apply
+    return {
+        "perception": PerceptionConfig(map_path=str(map_path), **common),
+        "planner": PlannerConfig(
+            map_path=str(map_path),
+            goal_object=goal_object,
+            intent_bias_deg=opts.intent_bias_deg,
+            **common,
+        ),
+        "controller": ControllerConfig(
+            method=method.controller,
+            weights=method.weights_path or ControllerConfig().weights,
+            threads=opts.threads,
+            **common,
+        ),
+        "safety": SafetyConfig(refine=method.refine, **common),
+    }
+
+
+def build_stack(
+    method: Method,
+    map_path: Path,
+    goal_object: int,
+    opts: StackOptions = StackOptions(),
+    wire: bool = False,
+) -> InProcess:
+    cfgs = service_configs(method, map_path, goal_object, opts)
+    logics = {
+        "perception": PerceptionLogic(cfgs["perception"]),
+        "planner": PlannerLogic(cfgs["planner"]),
+        "controller": ControllerLogic(cfgs["controller"]),
+        "safety": SafetyLogic(cfgs["safety"]),
+    }
+    return InProcess(logics, ServiceConfig(max_age_s=0.0), wire=wire)
