@@ -103,6 +103,40 @@ def delaunay_edges(centers: np.ndarray) -> list[tuple[int, int]]:
     return sorted(edges)
 
 
+def _find(parent: list[int], i: int) -> int:
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+def bridge_edges(
+    per_image: Sequence[ImageNodes], points: np.ndarray, edges: list[tuple[int, int, float]]
+) -> list[tuple[int, int, float]]:
+    """Temporal edges along the teach run where object association leaves it broken.
+
+    Consecutive non-empty images that no chain of shared objects connects (around a corner
+    the camera may see only new objects, and walls are not nodes) would split the graph and
+    leave the start of the route without any distance to the goal. Each node of the later
+    image is joined to the nearest (3D) node of the earlier one, weighted by that distance,
+    which keeps d(n) a metric path length along the route."""
+    parent = list(range(len(points)))
+    for a, b, _ in edges:
+        parent[_find(parent, a)] = _find(parent, b)
+    out: list[tuple[int, int, float]] = []
+    nonempty = [im for im in per_image if len(im.node_ids)]
+    for prev, cur in zip(nonempty, nonempty[1:], strict=False):
+        roots_prev = {_find(parent, int(n)) for n in prev.node_ids}
+        if any(_find(parent, int(n)) in roots_prev for n in cur.node_ids):
+            continue
+        for n in cur.node_ids:
+            dist = np.linalg.norm(points[prev.node_ids] - points[n], axis=1)
+            m = int(prev.node_ids[int(np.argmin(dist))])
+            out.append((min(m, int(n)), max(m, int(n)), float(dist.min())))
+            parent[_find(parent, int(n))] = _find(parent, m)
+    return out
+
+
 def build_map(
     traversal: TraversalLike,
     associate: Association = gt_association,
@@ -169,6 +203,7 @@ def build_map(
 
     for a, b in associate(per_image):
         edges.append((min(a, b), max(a, b), 0.0))
+    edges += bridge_edges(per_image, np.array(points).reshape(-1, 3), edges)
     edge_arr = np.array(edges, np.float64).reshape(-1, 3)
     topo = TopoMap(
         node_image=np.array(images, np.int32),

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-BUILDER_VERSION = "gt-delaunay-1"
+BUILDER_VERSION = "gt-delaunay-2"  # 2: temporal bridge edges
 
 
 class MapError(Exception):

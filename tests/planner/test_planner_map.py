@@ -168,3 +168,21 @@ def test_inconsistent_arrays_are_rejected(tmp_path, topo):
     path.write_bytes(msgpack.packb(doc))
     with pytest.raises(MapError, match="edges.map.*edge endpoint"):
         load_map(path)
+
+
+def test_images_sharing_no_object_are_bridged_along_the_route():
+    """Around a corner the camera sees only new objects: the route must stay one graph."""
+    from services.planner.builder import ImageNodes, bridge_edges
+
+    images = [ImageNodes(0, np.array([0, 1]), np.array([10, 11], np.int32)),
+              ImageNodes(1, np.array([], np.int64), np.array([], np.int32)),  # walls only
+              ImageNodes(2, np.array([2, 3]), np.array([12, 13], np.int32)),
+              ImageNodes(3, np.array([4]), np.array([12], np.int32))]
+    points = np.array([[0, 0, 0], [1, 0, 0], [3, 0, 0], [5, 0, 0], [3, 0, 0.0]])
+    intra = [(0, 1, 1.0), (2, 3, 2.0), (2, 4, 0.0)]
+    bridges = bridge_edges(images, points, intra)
+    # image 2 joins image 0 (the empty image 1 is skipped) at the nearest points; image 3
+    # already reaches image 2 through object 12, so it needs no bridge
+    assert sorted(bridges) == [(1, 2, 2.0), (1, 3, 4.0)]
+    adj = adjacency(5, *np.array([(a, b, w) for a, b, w in intra + bridges]).T)
+    assert connected_components(adj, directed=False)[0] == 1
