@@ -9,8 +9,11 @@ import time
 
 import typer
 
-app = typer.Typer(help="IntentReact: intent-conditioned object-centric navigation over Zenoh.",
-                  no_args_is_help=True, add_completion=False)
+app = typer.Typer(
+    help="IntentReact: intent-conditioned object-centric navigation over Zenoh.",
+    no_args_is_help=True,
+    add_completion=False,
+)
 
 # (subcommand, module, attribute): one line per area.
 SUBAPPS: list[tuple[str, str, str]] = [
@@ -20,9 +23,18 @@ SUBAPPS: list[tuple[str, str, str]] = [
 ]
 
 
+# (command, module, function): single commands living in an area's cli module.
+COMMANDS: list[tuple[str, str, str]] = [
+    ("bench", "services.evaluation.cli", "bench"),
+    ("demo", "services.evaluation.cli", "demo"),
+]
+
+
 def _mount() -> None:
     for name, module, attr in SUBAPPS:
         app.add_typer(getattr(importlib.import_module(module), attr), name=name)
+    for name, module, attr in COMMANDS:
+        app.command(name)(getattr(importlib.import_module(module), attr))
 
 
 @app.command()

@@ -50,7 +50,9 @@ def compose_services(path: Path = COMPOSE, profiles: tuple[str, ...] = ()) -> li
         env = svc.get("environment") or {}
         if isinstance(env, list):
             env = dict(item.split("=", 1) for item in env)
-        out.append(ServiceSpec(name, [str(c) for c in cmd], {k: str(v) for k, v in env.items()}, prof))
+        out.append(
+            ServiceSpec(name, [str(c) for c in cmd], {k: str(v) for k, v in env.items()}, prof)
+        )
     return out
 
 
@@ -62,38 +64,61 @@ def module_of(spec: ServiceSpec) -> str:
     raise ValueError(f"service {spec.name!r}: command {cmd} is not 'python -m MODULE'")
 
 
-def _pump(name: str, stream, width: int, lock: threading.Lock) -> None:
+def _pump(name: str, stream, width: int, lock: threading.Lock, sink) -> None:
     for line in iter(stream.readline, ""):
         with lock:
-            sys.stdout.write(f"{name:<{width}} | {line}")
-            sys.stdout.flush()
+            sink.write(f"{name:<{width}} | {line}")
+            sink.flush()
 
 
 class Launcher:
-    def __init__(self, port: int = 7447, profiles: tuple[str, ...] = (),
-                 env: dict[str, str] | None = None, with_router: bool = True) -> None:
+    def __init__(
+        self,
+        port: int = 7447,
+        profiles: tuple[str, ...] = (),
+        env: dict[str, str] | None = None,
+        with_router: bool = True,
+        log_path: Path | None = None,
+    ) -> None:
+        """`log_path`: write the interleaved logs there instead of to stdout."""
         self.endpoint = f"tcp/127.0.0.1:{port}"
         self.specs = compose_services(profiles=profiles)
         self.extra_env = env or {}
         self.with_router = with_router
         self.procs: list[tuple[str, subprocess.Popen]] = []
         self._lock = threading.Lock()
+        self._sink = open(log_path, "a") if log_path else sys.stdout  # noqa: SIM115
 
     def _spawn(self, name: str, argv: list[str], env: dict[str, str], width: int) -> None:
         full_env = {**os.environ, **env, "PYTHONUNBUFFERED": "1"}
-        p = subprocess.Popen(argv, env=full_env, cwd=REPO, stdout=subprocess.PIPE,
-                             stderr=subprocess.STDOUT, text=True, start_new_session=True)
-        threading.Thread(target=_pump, args=(name, p.stdout, width, self._lock), daemon=True).start()
+        p = subprocess.Popen(
+            argv,
+            env=full_env,
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+        threading.Thread(
+            target=_pump, args=(name, p.stdout, width, self._lock, self._sink), daemon=True
+        ).start()
         self.procs.append((name, p))
 
     def start(self) -> None:
         width = max([len(s.name) for s in self.specs] + [6])
         common = {"IR_CONNECT": json.dumps([self.endpoint])}
         if self.with_router:
-            self._spawn("router", [sys.executable, "-m", "shared.router"],
-                        {"IR_LISTEN": json.dumps([self.endpoint])}, width)
+            self._spawn(
+                "router",
+                [sys.executable, "-m", "shared.router"],
+                {"IR_LISTEN": json.dumps([self.endpoint])},
+                width,
+            )
         for s in self.specs:
-            argv = [sys.executable, *s.command[1:]] if s.command[0].startswith("python") else s.command
+            argv = (
+                [sys.executable, *s.command[1:]] if s.command[0].startswith("python") else s.command
+            )
             self._spawn(s.name, argv, {**s.env, **common, **self.extra_env}, width)
 
     def stop(self, grace_s: float = 3.0) -> None:

@@ -69,12 +69,14 @@ def build_stack(
     goal_object: int,
     opts: StackOptions = StackOptions(),
     wire: bool = False,
+    model=None,
 ) -> InProcess:
+    """`model`: the already loaded network of `method` (workers load each weights file once)."""
     cfgs = service_configs(method, map_path, goal_object, opts)
     logics = {
         "perception": PerceptionLogic(cfgs["perception"]),
         "planner": PlannerLogic(cfgs["planner"]),
-        "controller": ControllerLogic(cfgs["controller"]),
+        "controller": ControllerLogic(cfgs["controller"], model=model),
         "safety": SafetyLogic(cfgs["safety"]),
     }
     return InProcess(logics, ServiceConfig(max_age_s=0.0), wire=wire)

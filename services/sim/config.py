@@ -23,6 +23,7 @@ class SimServiceConfig(ServiceConfig):
     step_dt: float = Field(0.1, gt=0)  # simulated seconds per command in lock-step
     cmd_timeout_s: float = Field(0.5, gt=0)  # realtime: no command this long -> robot stops
     resend_s: float = Field(1.0, gt=0)  # lock-step: re-send the frame when no command came
+    wait_for_reset: bool = False  # lock-step: publish nothing until the first SimReset
     max_steps: int = Field(300, gt=0)
     send_rgb: bool = True
     width: int = Field(320, ge=8)

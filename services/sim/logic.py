@@ -84,7 +84,10 @@ class SimLogic:
         d = self.geo.distance_to_object(obs.pose[:2], self.episode.goal_object)
         success = d == 0.0
         self.done = success or self.step >= self.cfg.max_steps
-        header = {"robot_id": self.robot_id, "seq": self.seq, "stamp": now}
+        # Lock-step frames carry simulated time, so everything downstream that keys on the
+        # frame stamp (e.g. the safety layer's obstacle memory) is deterministic.
+        stamp = self.step * self.cfg.step_dt if self.cfg.mode == "lockstep" else now
+        header = {"robot_id": self.robot_id, "seq": self.seq, "stamp": stamp}
         frame = CameraFrame(
             **header,
             rgb=obs.rgb if self.cfg.send_rgb else None,
@@ -151,6 +154,8 @@ class SimLogic:
             return self._replay_frame(now)
         if self.cfg.mode == "lockstep":
             # the first frame, and a frame that may have been lost, so the loop never stalls
+            if self._last_frame is None and self.cfg.wait_for_reset:
+                return []
             if self._last_frame is None or (
                 not self.done and now - self._last_pub >= self.cfg.resend_s
             ):

@@ -1,0 +1,185 @@
+"""`intentreact bench`: methods x tasks x scene seeds on worker processes, each episode in
+lock-step through the service logics; one JSON line per finished episode so an interrupted
+run resumes where it stopped."""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from services.evaluation import methods as method_registry
+from services.evaluation.experiments import Job
+
+log = logging.getLogger("intentreact.bench")
+
+
+@dataclass(frozen=True)
+class BenchOptions:
+    out_dir: Path
+    workers: int = 2
+    max_steps: int = 300
+    trajectories: bool = False  # write a top-down PNG per episode
+    cache_dir: Path | None = None  # teach-run maps; default out_dir/maps
+    distributed: bool = False  # through the real services over Zenoh instead of in-process
+
+
+class _Worker:
+    """Per-process caches: one scene (simulator + geodesic + episodes) and loaded models."""
+
+    def __init__(self) -> None:
+        self.seed: int | None = None
+        self.models: dict[Path, object] = {}
+
+    def scene(self, seed: int):
+        from services.sim.geodesic import Geodesic
+        from services.sim.scene import generate_scene
+        from services.sim.world import Simulator
+
+        if self.seed != seed:
+            if self.seed is not None:
+                self.sim.close()
+            self.seed = seed
+            self.scene_obj = generate_scene(seed)
+            self.sim = Simulator(self.scene_obj)
+            self.geo = Geodesic(self.scene_obj)
+            self.episodes: dict[tuple[str, int], object] = {}
+        return self.sim, self.geo
+
+    def episode(self, seed: int, task: str, index: int):
+        from services.sim.episodes import make_episodes
+
+        self.scene(seed)
+        key = (task, index)
+        if key not in self.episodes:
+            self.episodes[key] = make_episodes(seed, task, index + 1, geodesic=self.geo)[index]
+        return self.episodes[key]
+
+    def model(self, path: Path):
+        from services.controller.model import load_checkpoint
+
+        if path not in self.models:
+            self.models[path] = load_checkpoint(path).build().eval()
+        return self.models[path]
+
+
+_W: _Worker | None = None
+
+
+def _init_worker() -> None:
+    global _W
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import torch
+
+    torch.set_num_threads(1)
+    logging.basicConfig(level=logging.WARNING)
+    _W = _Worker()
+
+
+def run_job(job: Job, opts: BenchOptions) -> dict:
+    """One episode; returns its result row (or an error row saying why it could not run)."""
+    from services.evaluation.episode import run_episode
+    from services.evaluation.stack import StackOptions, build_stack, map_for
+    from services.sim.episodes import EpisodeError
+
+    w = _W or _Worker()
+    method = method_registry.get(job.method)
+    try:
+        base = w.episode(job.scene_seed, job.task, job.index)
+    except EpisodeError as e:
+        return {
+            "key": job.key,
+            "error": str(e),
+            "experiment": job.experiment,
+            "method": job.method,
+            "scene_seed": job.scene_seed,
+            "task": job.task,
+        }
+    sim, geo = w.scene(job.scene_seed)
+    ep, bias = job.variant(base)
+    map_path = map_for(base, sim, opts.cache_dir or opts.out_dir / "maps")
+    if opts.distributed:
+        from services.evaluation.distributed import run_distributed
+
+        res = run_distributed(job, ep, base, map_path, bias, opts.max_steps, opts.out_dir / "logs")
+    else:
+        stack = build_stack(
+            method,
+            map_path,
+            base.goal_object,
+            StackOptions(intent_bias_deg=bias),
+            model=w.model(method.weights_path) if method.weights_path else None,
+        )
+        res = run_episode(
+            ep,
+            stack,
+            sim,
+            geo,
+            method.name,
+            job.experiment,
+            intent_bias_deg=bias,
+            record=opts.trajectories,
+            max_steps=opts.max_steps,
+        )
+    if opts.trajectories:
+        from services.evaluation.trajectory_plot import plot_trajectory
+
+        out = opts.out_dir / "trajectories" / f"{job.key.replace('|', '_')}.png"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        plot_trajectory(w.scene_obj, ep, res, out)
+    return {"key": job.key, **res.row(), "noise_deg": job.noise_deg}
+
+
+def _run_job_star(args: tuple[Job, BenchOptions]) -> dict:
+    return run_job(*args)
+
+
+def done_keys(results: Path) -> set[str]:
+    if not results.exists():
+        return set()
+    keys = set()
+    for line in results.read_text().splitlines():
+        try:
+            keys.add(json.loads(line)["key"])
+        except (json.JSONDecodeError, KeyError, TypeError):
+            continue  # a line cut by an interrupted write: that job runs again
+    return keys
+
+
+def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
+    """Run every job not yet in out_dir/results.jsonl; returns that file."""
+    opts.out_dir.mkdir(parents=True, exist_ok=True)
+    results = opts.out_dir / "results.jsonl"
+    done = done_keys(results)
+    todo = sorted((j for j in jobs if j.key not in done), key=lambda j: (j.scene_seed, j.task))
+    if done:
+        print(
+            f"bench: resuming, {len(jobs) - len(todo)} of {len(jobs)} episodes already in {results}"
+        )
+    t0 = time.time()
+    with open(results, "a") as f, tqdm(total=len(todo), desc="episodes", unit="ep") as bar:
+
+        def write(row: dict) -> None:
+            f.write(json.dumps(row) + "\n")
+            f.flush()
+            bar.update(1)
+            if "error" in row:
+                bar.write(f"bench: {row['key']} skipped: {row['error']}")
+
+        if opts.workers <= 1:
+            _init_worker()
+            for j in todo:
+                write(run_job(j, opts))
+        else:
+            ctx = mp.get_context("spawn")  # no GL context or torch threads inherited by fork
+            with ctx.Pool(opts.workers, initializer=_init_worker) as pool:
+                for row in pool.imap_unordered(_run_job_star, [(j, opts) for j in todo]):
+                    write(row)
+    print(f"bench: {len(todo)} episodes in {time.time() - t0:.0f} s -> {results}")
+    return results

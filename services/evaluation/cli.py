@@ -1,0 +1,75 @@
+"""`intentreact bench` and `intentreact demo`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from services.evaluation.experiments import EXPERIMENTS, jobs, parse_seeds
+
+
+def bench(
+    seeds: str = typer.Option(
+        "100000-100035", help="scene seeds, e.g. 100000-100035 (eval >= 100000)"
+    ),
+    experiments: str = typer.Option(
+        ",".join(EXPERIMENTS), help="comma list of " + ", ".join(EXPERIMENTS)
+    ),
+    methods: str = typer.Option(
+        "", help="comma list to restrict methods (default: each experiment's own)"
+    ),
+    out: Path = typer.Option(Path("runs/bench"), help="results.jsonl, tables.md and plots go here"),
+    workers: int = typer.Option(2, min=1, help="worker processes"),
+    max_steps: int = typer.Option(300, min=1),
+    trajectories: bool = typer.Option(False, help="write a top-down PNG per episode"),
+    allow_train_seeds: bool = typer.Option(False, help="allow seeds < 100000 (training scenes)"),
+    distributed: bool = typer.Option(False, help="through the real services over Zenoh (slow)"),
+) -> None:
+    """Run the paper's experiments in lock-step, in-process; resumes an interrupted run."""
+    from services.evaluation.bench import BenchOptions, run_bench
+
+    seed_list = parse_seeds(seeds)
+    if min(seed_list) < 100000 and not allow_train_seeds:
+        raise typer.BadParameter(
+            f"seed {min(seed_list)} is a training scene; evaluation seeds "
+            "start at 100000 (or pass --allow-train-seeds)",
+            param_hint="--seeds",
+        )
+    exps = tuple(e.strip() for e in experiments.split(",") if e.strip())
+    meth = tuple(m.strip() for m in methods.split(",") if m.strip()) or None
+    todo = jobs(exps, seed_list, meth)
+    if not todo:
+        raise typer.BadParameter(f"no episodes: methods {meth} are in none of {exps}")
+    results = run_bench(
+        todo,
+        BenchOptions(
+            out_dir=out,
+            workers=workers,
+            max_steps=max_steps,
+            trajectories=trajectories,
+            distributed=distributed,
+        ),
+    )
+    from services.evaluation import report
+
+    rows = report.load_rows(results)
+    report.write_tables(rows, out / "tables.md")
+    if "opposite" in exps:
+        report.plot_opposite(rows, out / "opposite.png")
+    if "noise" in exps:
+        report.plot_noise(rows, out / "noise.png")
+    typer.echo((out / "tables.md").read_text())
+
+
+def demo(
+    seed: int = typer.Option(100001, help="scene seed (>= 100000: never trained on)"),
+    offset: float = typer.Option(180.0, help="initial heading offset from the route, degrees"),
+    out: Path = typer.Option(Path("runs/demo"), help="result.json, trajectory.png, run.gif"),
+    timeout_s: float = typer.Option(240.0, help="give up after this many seconds of driving"),
+) -> None:
+    """The main job: one real-time Opposite episode through router + services + simulator."""
+    from services.evaluation.demo import run_demo
+
+    result = run_demo(seed, offset, out, timeout_s)
+    raise typer.Exit(0 if result["steps"] > 0 else 1)

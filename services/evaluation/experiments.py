@@ -1,0 +1,109 @@
+"""The paper's experiments (§IV) as jobs: one job = one method on one episode variant."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.sim.episodes import Episode
+
+MAIN_TASKS = ("imitate", "alt_goal", "shortcut", "reverse")
+MAIN_METHODS = ("robohop", "tango", "objectreact", "intentreact")
+OPPOSITE_DEG = (0, 60, 120, 150, 180)
+NOISE_DEG = (0, 5, 10, 20, 30)
+NOISE_METHODS = ("intentreact",)
+ABLATION_METHODS = ("base", "+intent", "+bev", "intentreact", "sign", "concat", "+dist")
+EXPERIMENTS = ("main", "opposite", "noise", "ablation")
+
+
+@dataclass(frozen=True)
+class Job:
+    experiment: str
+    method: str
+    scene_seed: int
+    task: str  # the task whose episode (and teach route) is used
+    index: int = 0
+    heading_offset_deg: float = 0.0  # opposite: magnitude; the sign is drawn per episode
+    noise_deg: float = 0.0  # noise: alpha; the bias is drawn per episode
+
+    @property
+    def key(self) -> str:
+        return (
+            f"{self.experiment}|{self.method}|{self.scene_seed}|{self.task}|{self.index}|"
+            f"{self.heading_offset_deg:g}|{self.noise_deg:g}"
+        )
+
+    def _rng(self) -> np.random.Generator:
+        # seeded by the episode and the knob, not the method: every method sees the same draw
+        tag = (
+            f"{self.scene_seed}|{self.task}|{self.index}|{self.heading_offset_deg}|{self.noise_deg}"
+        )
+        return np.random.default_rng(zlib.crc32(tag.encode()))
+
+    def variant(self, ep: Episode) -> tuple[Episode, float]:
+        """(episode with this job's start heading, intent bias in degrees)."""
+        rng = self._rng()
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        bias = float(rng.uniform(-self.noise_deg, self.noise_deg)) if self.noise_deg else 0.0
+        if self.experiment == "opposite":
+            offset = sign * self.heading_offset_deg
+            pose = np.array(ep.start_pose, dtype=np.float64)
+            pose[2] = math.remainder(pose[2] + math.radians(offset), 2 * math.pi)
+            ep = dataclasses.replace(
+                ep, task="opposite", start_pose=pose, heading_offset_deg=offset
+            )
+        return ep, bias
+
+
+def jobs(
+    experiments: tuple[str, ...], seeds: list[int], methods: tuple[str, ...] | None = None
+) -> list[Job]:
+    """Every job of the named experiments over `seeds`; `methods` filters (smoke runs)."""
+    out: list[Job] = []
+    for seed in seeds:
+        for exp in experiments:
+            if exp == "main":
+                out += [Job(exp, m, seed, t) for t in MAIN_TASKS for m in MAIN_METHODS]
+            elif exp == "opposite":
+                out += [
+                    Job(exp, m, seed, "imitate", heading_offset_deg=o)
+                    for o in OPPOSITE_DEG
+                    for m in MAIN_METHODS
+                ]
+            elif exp == "noise":
+                out += [
+                    Job(exp, m, seed, "imitate", noise_deg=a)
+                    for a in NOISE_DEG
+                    for m in NOISE_METHODS
+                ]
+            elif exp == "ablation":
+                out += [Job(exp, m, seed, "imitate") for m in ABLATION_METHODS]
+            else:
+                raise ValueError(f"unknown experiment {exp!r}; choose from {EXPERIMENTS}")
+    if methods:
+        out = [j for j in out if j.method in methods]
+    return out
+
+
+def parse_seeds(spec: str) -> list[int]:
+    """'100000-100035' or '100000,100004' (ranges inclusive)."""
+    seeds: list[int] = []
+    for part in spec.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        lo, _, hi = part.partition("-")
+        try:
+            a, b = int(lo), int(hi or lo)
+        except ValueError:
+            raise ValueError(f"bad seed range {part!r}; use e.g. 100000-100035") from None
+        if b < a:
+            raise ValueError(f"bad seed range {part!r}: end before start")
+        seeds += range(a, b + 1)
+    if not seeds:
+        raise ValueError(f"no seeds in {spec!r}")
+    return seeds

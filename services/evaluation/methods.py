@@ -1,0 +1,52 @@
+"""The compared methods: which controller, which weights, whether the safety service refines
+waypoints on the BEV. A small registry, not an if/elif factory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+WEIGHTS = Path(__file__).resolve().parents[2] / "weights"
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str
+    controller: str  # "network" | "robohop" | "tango"
+    weights: str | None = None  # file under weights/
+    refine: bool = False  # feasibility-aware waypoint refinement (paper §III-D)
+
+    @property
+    def weights_path(self) -> Path | None:
+        return WEIGHTS / self.weights if self.weights else None
+
+    @property
+    def uses_intent(self) -> bool:
+        return self.controller == "network" and self.weights not in (None, "objectreact.pt")
+
+
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in [
+        # main comparison (paper Table I)
+        Method("robohop", "robohop"),
+        Method("tango", "tango"),
+        Method("objectreact", "network", "objectreact.pt"),
+        Method("intentreact", "network", "intentreact.pt", refine=True),
+        # ablations (paper Table III): base, +intent, +BEV, both (= intentreact)
+        Method("base", "network", "objectreact.pt"),
+        Method("+intent", "network", "intentreact.pt"),
+        Method("+bev", "network", "objectreact.pt", refine=True),
+        # intent design variants, all with BEV refinement like the full method
+        Method("sign", "network", "intentreact_sign.pt", refine=True),
+        Method("concat", "network", "intentreact_concat.pt", refine=True),
+        Method("+dist", "network", "intentreact_dist.pt", refine=True),
+    ]
+}
+
+
+def get(name: str) -> Method:
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}") from None
