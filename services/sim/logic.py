@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections import deque
 
 import numpy as np
@@ -86,7 +87,8 @@ class SimLogic:
         self.done = success or self.step >= self.cfg.max_steps
         # Lock-step frames carry simulated time, so everything downstream that keys on the
         # frame stamp (e.g. the safety layer's obstacle memory) is deterministic.
-        stamp = self.step * self.cfg.step_dt if self.cfg.mode == "lockstep" else now
+        # Otherwise the capture time is when the image exists, after rendering.
+        stamp = self.step * self.cfg.step_dt if self.cfg.mode == "lockstep" else time.time()
         header = {"robot_id": self.robot_id, "seq": self.seq, "stamp": stamp}
         frame = CameraFrame(
             **header,
