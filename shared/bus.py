@@ -9,7 +9,8 @@ from collections.abc import Callable
 from typing import Literal
 
 import zenoh
-from pydantic import field_validator
+import zenoh.shm
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from shared import codec, keys
@@ -28,6 +29,9 @@ class BusSettings(BaseSettings):
     multicast_scouting: bool = False
     lease_ms: int = 1000  # a hung peer's liveliness goes within ~1 s instead of the 10 s default
     connect_timeout_ms: int = -1  # -1: wait for a router that is not up yet
+    # Per-process shared-memory pool for payloads >= 64 KiB (see ShmWriter); 0 turns it off
+    # (e.g. a container whose small /dev/shm cannot hold it); zenoh then copies as usual.
+    shm_pool_bytes: int = Field(16 * 1024 * 1024, ge=0)
 
     @field_validator("robot_id")
     @classmethod
@@ -56,6 +60,46 @@ def zenoh_config(s: BusSettings) -> zenoh.Config:
     return c
 
 
+def payload_bytes(payload: zenoh.ZBytes) -> bytes:
+    """The sample's bytes (one copy; zenoh buffers expose no buffer protocol). A payload in
+    shared memory is read through `ZShm`, ~30% faster than `ZBytes.to_bytes` at 1 MB."""
+    shm = payload.as_shm()
+    return payload.to_bytes() if shm is None else bytes(shm)
+
+
+SHM_MIN_BYTES = 64 * 1024  # below this a shared-memory chunk saves nothing measurable
+
+
+class ShmWriter:
+    """Copies a large outgoing payload once, into this process's shared-memory pool; zenoh
+    then hands the chunk itself to same-host receivers (and copies it for remote ones).
+    `put(bytes)` copies twice (into a Rust buffer, then into zenoh's own pool): measured at
+    1 MB ~150 us against ~200 us per put. Falls back to plain bytes when no pool can be had
+    (no usable /dev/shm) or the pool is full (receivers still hold every chunk)."""
+
+    def __init__(self, pool_bytes: int) -> None:
+        self._pool_bytes = pool_bytes
+        self._provider: zenoh.shm.ShmProvider | None = None  # made on the first large put
+        self._disabled = pool_bytes <= 0
+
+    def wrap(self, payload: bytes) -> bytes | zenoh.shm.ZShmMut:
+        n = len(payload)
+        if n < SHM_MIN_BYTES or n > self._pool_bytes or self._disabled:
+            return payload
+        if self._provider is None:
+            try:
+                self._provider = zenoh.shm.ShmProvider.default_backend(self._pool_bytes)
+            except Exception:  # the binding reports a missing/too small /dev/shm variously
+                self._disabled = True  # plain bytes from now on
+                return payload
+        try:
+            buf = self._provider.alloc(n, zenoh.shm.GarbageCollect())
+        except zenoh.ZError:  # pool full: every chunk still held by a receiver
+            return payload
+        buf[0:n] = payload
+        return buf
+
+
 class Channel:
     """A latest-wins (ring) subscription that decodes on receive."""
 
@@ -67,7 +111,7 @@ class Channel:
         sample = self._sub.try_recv()
         if sample is None:
             return None
-        return codec.decode(sample.payload.to_bytes(), self._expected)
+        return codec.decode(payload_bytes(sample.payload), self._expected)
 
     def recv(self, timeout: float) -> Message | None:
         """Poll until a message arrives or `timeout` seconds pass."""
@@ -91,6 +135,7 @@ class Bus:
         self.robot_id = self.settings.robot_id
         self.session = zenoh.open(zenoh_config(self.settings))
         self._publishers: dict[str, zenoh.Publisher] = {}
+        self._shm = ShmWriter(self.settings.shm_pool_bytes)
 
     def key(self, suffix: str) -> str:
         return keys.full(self.robot_id, suffix)
@@ -106,7 +151,7 @@ class Bus:
             self._publishers[suffix] = pub
         msg.sent = time.time()
         payload = codec.encode(msg)
-        pub.put(payload)
+        pub.put(self._shm.wrap(payload))
         return payload
 
     def put_raw(self, suffix: str, payload: bytes) -> None:
@@ -116,7 +161,8 @@ class Bus:
         """Raw callback subscription: callback(key_suffix, payload bytes)."""
 
         def on_sample(sample: zenoh.Sample) -> None:
-            callback(keys.suffix_of(self.robot_id, str(sample.key_expr)), sample.payload.to_bytes())
+            key = keys.suffix_of(self.robot_id, str(sample.key_expr))
+            callback(key, payload_bytes(sample.payload))
 
         return self.session.declare_subscriber(self.key(suffix), on_sample)
 

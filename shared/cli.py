@@ -20,6 +20,7 @@ SUBAPPS: list[tuple[str, str, str]] = [
     ("map", "services.planner.cli", "map_app"),
     ("intent", "services.planner.cli", "intent_app"),
     ("sim", "services.sim.cli", "app"),
+    ("train", "services.controller.cli", "train_app"),
 ]
 
 

@@ -31,6 +31,12 @@ class CodecError(ValueError):
         self.detail = detail
 
 
+# dtype -> wire string for every allowed dtype; `dtype.name` costs ~2 us per call, a dict
+# lookup keyed by the dtype object ~0.03 us, and encode/decode do this per array.
+_WIRE_STR = {np.dtype(n): np.dtype(n).str for n in _DTYPES}
+_FROM_WIRE = {v: k for k, v in _WIRE_STR.items()}
+
+
 class _Encoder:
     """Collects array buffers while msgpack packs the header: arrays become small ext
     records (dtype, shape, offset, nbytes) pointing into the raw buffer section."""
@@ -39,16 +45,20 @@ class _Encoder:
         self.buffers: list[memoryview] = []
         self.offset = 0
 
+    def array(self, obj: np.ndarray) -> msgpack.ExtType:
+        wire = _WIRE_STR.get(obj.dtype)
+        if wire is None:
+            raise CodecError("array", f"dtype {obj.dtype.name} is not supported on the wire")
+        a = obj if obj.flags.c_contiguous else np.ascontiguousarray(obj)
+        ref = msgpack.packb([wire, list(a.shape), self.offset, a.nbytes])
+        if a.nbytes:
+            self.buffers.append(a.data.cast("B"))
+            self.offset += a.nbytes
+        return msgpack.ExtType(ARRAY_EXT, ref)
+
     def default(self, obj: Any) -> Any:
         if isinstance(obj, np.ndarray):
-            if obj.dtype.name not in _DTYPES:
-                raise CodecError("array", f"dtype {obj.dtype.name} is not supported on the wire")
-            a = np.ascontiguousarray(obj)
-            ref = msgpack.packb([a.dtype.str, list(a.shape), self.offset, a.nbytes])
-            if a.nbytes:
-                self.buffers.append(memoryview(a).cast("B"))
-                self.offset += a.nbytes
-            return msgpack.ExtType(ARRAY_EXT, ref)
+            return self.array(obj)
         if isinstance(obj, np.generic):
             return obj.item()
         raise TypeError(f"cannot encode {type(obj).__name__}")
@@ -56,9 +66,15 @@ class _Encoder:
 
 def encode(msg: Message, max_bytes: int = MAX_BYTES) -> bytes:
     """Wire layout: u32 little-endian header length | msgpack header | raw array buffers."""
-    fields = {name: getattr(msg, name) for name in type(msg).model_fields}
-    fields["schema"] = msg.schema_name
     enc = _Encoder()
+    # Top-level arrays become ext records here: handing msgpack an ndarray sends it through
+    # its slow fallback checks before `default` (~5 us per array); nested ones still go there.
+    values = msg.__dict__  # pydantic keeps field values here; getattr is ~4x slower
+    fields = {}
+    for name in type(msg).model_fields:
+        v = values[name]
+        fields[name] = enc.array(v) if type(v) is np.ndarray else v
+    fields["schema"] = msg.schema_name
     try:
         head = msgpack.packb(fields, default=enc.default, use_bin_type=True)
     except CodecError:
@@ -71,22 +87,16 @@ def encode(msg: Message, max_bytes: int = MAX_BYTES) -> bytes:
     return b"".join([len(head).to_bytes(4, "little"), head, *enc.buffers])
 
 
-class _ArrayRef:
-    __slots__ = ("dtype", "shape", "offset", "nbytes")
-
-    def __init__(self, dtype: np.dtype, shape: list[int], offset: int, nbytes: int) -> None:
-        self.dtype, self.shape, self.offset, self.nbytes = dtype, shape, offset, nbytes
-
-
-def _ext_hook(code: int, data: bytes) -> Any:
-    if code != ARRAY_EXT:
-        raise CodecError("msgpack", f"unknown ext type {code}")
+def _parse_ref(data: bytes) -> tuple[np.dtype, list[int], int, int]:
+    """Check one array record (dtype, shape, offset, nbytes) from an untrusted header."""
     try:
         dtype_str, shape, offset, nbytes = msgpack.unpackb(data, raw=False)
-        dtype = np.dtype(dtype_str)
+        dtype = _FROM_WIRE.get(dtype_str) if type(dtype_str) is str else None
+        if dtype is None:  # not a canonical wire string: let numpy parse, then check below
+            dtype = np.dtype(dtype_str)
     except Exception as e:  # malformed record: any of msgpack's or numpy's errors
         raise CodecError("array", f"bad array header ({e})") from e
-    if dtype.name not in _DTYPES or dtype.byteorder not in "=<|":
+    if dtype not in _WIRE_STR or dtype.byteorder not in "=<|":
         raise CodecError("array", f"dtype {dtype_str!r} is not allowed")
     if not isinstance(shape, list) or not all(isinstance(s, int) and 0 <= s < 2**31 for s in shape):
         raise CodecError("array", f"bad shape {shape!r}")
@@ -101,24 +111,25 @@ def _ext_hook(code: int, data: bytes) -> Any:
             f"shape {tuple(shape)} of {dtype.name} needs "
             f"{n * dtype.itemsize} bytes, header says {nbytes}",
         )
-    return _ArrayRef(dtype, shape, offset, nbytes)
+    return dtype, shape, offset, nbytes
 
 
-def _resolve(value: Any, buf: memoryview) -> Any:
-    if isinstance(value, _ArrayRef):
-        if value.offset + value.nbytes > len(buf):
+def _array_hook(buf: memoryview) -> Any:
+    """An ext hook that turns array records straight into read-only views of `buf` (the
+    buffer section), so no second pass over the decoded header is needed."""
+
+    def hook(code: int, data: bytes) -> Any:
+        if code != ARRAY_EXT:
+            raise CodecError("msgpack", f"unknown ext type {code}")
+        dtype, shape, offset, nbytes = _parse_ref(data)
+        if offset + nbytes > len(buf):
             raise CodecError(
                 "array",
-                f"array of {value.nbytes} bytes at {value.offset} runs past "
-                f"the {len(buf)}-byte buffer section",
+                f"array of {nbytes} bytes at {offset} runs past the {len(buf)}-byte buffer section",
             )
-        count = value.nbytes // value.dtype.itemsize
-        return np.frombuffer(buf, value.dtype, count, value.offset).reshape(value.shape)
-    if isinstance(value, list):
-        return [_resolve(v, buf) for v in value]
-    if isinstance(value, dict):
-        return {k: _resolve(v, buf) for k, v in value.items()}
-    return value
+        return np.frombuffer(buf, dtype, nbytes // dtype.itemsize, offset).reshape(shape)
+
+    return hook
 
 
 def decode(
@@ -137,7 +148,10 @@ def decode(
         raise CodecError("msgpack", f"header length {head_len} exceeds payload {len(view)}")
     try:
         obj = msgpack.unpackb(
-            view[4 : 4 + head_len], raw=False, ext_hook=_ext_hook, strict_map_key=True
+            view[4 : 4 + head_len],
+            raw=False,
+            ext_hook=_array_hook(view[4 + head_len :]),
+            strict_map_key=True,
         )
     except CodecError:
         raise
@@ -145,7 +159,6 @@ def decode(
         raise CodecError("msgpack", f"not a msgpack message ({type(e).__name__}: {e})") from e
     if not isinstance(obj, dict):
         raise CodecError("msgpack", f"top level is {type(obj).__name__}, expected a map")
-    obj = {k: _resolve(v, view[4 + head_len :]) for k, v in obj.items()}
     name = obj.pop("schema", None)
     cls = REGISTRY.get(name) if isinstance(name, str) else None
     if cls is None:

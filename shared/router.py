@@ -1,6 +1,6 @@
 """Embedded Zenoh router (a Python session in router mode) for local runs: no zenohd needed.
 
-    python -m shared.router            # listens on IR_LISTEN, default tcp/127.0.0.1:7447
+python -m shared.router            # listens on IR_LISTEN, default tcp/127.0.0.1:7447
 """
 
 from __future__ import annotations
@@ -18,8 +18,11 @@ from shared.service import setup_logging
 def router_settings(listen: list[str] | None = None) -> BusSettings:
     s = BusSettings()
     return s.model_copy(
-        update={"mode": "router", "listen": listen or s.listen or ["tcp/127.0.0.1:7447"],
-                "connect": []}
+        update={
+            "mode": "router",
+            "listen": listen or s.listen or ["tcp/127.0.0.1:7447"],
+            "connect": [],
+        }
     )
 
 

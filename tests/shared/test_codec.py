@@ -180,3 +180,31 @@ def test_mutated_payloads_only_raise_codec_error(payload, flips, cut):
         codec.decode(b)
     except codec.CodecError:
         pass
+
+
+def test_array_dtype_spellings_on_the_wire():
+    """Canonical wire strings take the fast lookup; other spellings numpy parses are checked
+    the same way (native/little order accepted, big-endian and unlisted dtypes refused)."""
+    wp = codec.encode(m.Waypoints(waypoints=np.arange(40, dtype=np.float32).reshape(10, 4)))
+    n = int.from_bytes(wp[:4], "little")
+
+    def with_dtype(spelling) -> bytes:
+        ref = msgpack.ExtType(codec.ARRAY_EXT, msgpack.packb([spelling, [10, 4], 0, 160]))
+        head = msgpack.packb(msgpack.unpackb(wp[4 : 4 + n], ext_hook=lambda c, d: ref))
+        return len(head).to_bytes(4, "little") + head + wp[4 + n :]
+
+    for ok in ("<f4", "=f4", "float32", "f4"):
+        out = codec.decode(with_dtype(ok), m.Waypoints)
+        assert out.waypoints.dtype == np.float32 and out.waypoints[9, 3] == 39.0
+    for bad in (">f4", "complex64", "O", 5, ["<f4"]):
+        assert _kind(with_dtype(bad)) == "array"
+
+
+def test_nested_and_non_contiguous_arrays():
+    a = np.arange(24, dtype=np.int32).reshape(4, 6)[:, ::2]  # a strided view
+    msg = m.PerceptionObjects(instances=a, instance_ids=[], matched_nodes=[])
+    out = codec.decode(codec.encode(msg))
+    assert out.instances.tobytes() == np.ascontiguousarray(a).tobytes()
+    with pytest.raises(codec.CodecError) as e:
+        codec.encode(m.ServiceStats(service="x", extra={"a": np.zeros(2, np.complex64)}))
+    assert e.value.kind == "array"

@@ -1,0 +1,72 @@
+"""Large payloads go out through this process's shared-memory pool and come back bit-exact;
+a full or disabled pool falls back to plain bytes."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import zenoh
+
+from shared import codec
+from shared.bus import SHM_MIN_BYTES, ShmWriter, payload_bytes
+from shared.messages import CameraFrame
+
+
+def test_small_payloads_stay_plain_bytes():
+    w = ShmWriter(1 << 20)
+    p = b"x" * (SHM_MIN_BYTES - 1)
+    assert w.wrap(p) is p
+
+
+def test_large_payload_lands_in_shared_memory_bit_exact():
+    w = ShmWriter(1 << 20)
+    p = np.random.default_rng(0).integers(0, 256, SHM_MIN_BYTES + 5, np.uint8).tobytes()
+    chunk = w.wrap(p)
+    assert isinstance(chunk, zenoh.shm.ZShmMut)
+    z = zenoh.ZBytes(chunk)
+    assert z.as_shm() is not None and payload_bytes(z) == p
+    assert payload_bytes(zenoh.ZBytes(p)) == p  # the non-shared-memory path
+
+
+def test_full_or_disabled_pool_falls_back_to_bytes():
+    w = ShmWriter(3 * SHM_MIN_BYTES)
+    p = bytes(2 * SHM_MIN_BYTES)
+    held = w.wrap(p)  # a receiver still holds this chunk: no room for a second
+    assert isinstance(held, zenoh.shm.ZShmMut)
+    assert w.wrap(p) is p
+    big = bytes(4 * SHM_MIN_BYTES)
+    assert w.wrap(big) is big  # larger than the whole pool
+    off = ShmWriter(0)
+    assert off.wrap(p) is p
+
+
+def test_large_frame_round_trips_through_router(cluster):
+    shape = (256, 512)  # ~1 MB on the wire
+    rng = np.random.default_rng(1)
+    msg = CameraFrame(
+        robot_id=cluster.robot_id,
+        depth=rng.random(shape, np.float32),
+        instances=rng.integers(0, 99, shape).astype(np.int32),
+        intrinsics=(1.0, 2.0, 3.0, 4.0),
+        seq=3,
+    )
+    got: list[CameraFrame] = []
+    done = threading.Event()
+
+    def on(_key: str, payload: bytes) -> None:
+        got.append(codec.decode(payload, CameraFrame))
+        done.set()
+
+    with cluster.bus() as rx, cluster.bus() as tx:
+        sub = rx.subscribe("test/big", on)
+        for _ in range(200):  # until the route exists; polled, not slept
+            tx.publish("test/big", msg)
+            if done.wait(0.05):
+                break
+        sub.undeclare()
+    assert got, "no frame arrived"
+    out = got[0]
+    assert out.seq == 3 and out.intrinsics == (1.0, 2.0, 3.0, 4.0)
+    assert out.depth.tobytes() == msg.depth.tobytes()
+    assert out.instances.tobytes() == msg.instances.tobytes()
