@@ -1,0 +1,23 @@
+"""Controller service settings (env prefix IR_CONTROLLER_)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+from pydantic_settings import SettingsConfigDict
+
+from shared.service import ServiceConfig
+
+WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
+
+
+class ControllerConfig(ServiceConfig):
+    model_config = SettingsConfigDict(env_prefix="IR_CONTROLLER_", extra="ignore")
+
+    method: Literal["network", "robohop", "tango"] = "network"  # the baselines need no weights
+    weights: Path = WEIGHTS_DIR / "intentreact.pt"  # objectreact.pt runs the no-intent baseline
+    threads: int = Field(2, ge=1, le=16)  # torch intra-op threads: fixed so latency is predictable
+    sources: list[str] = ["planner", "goal", "operator"]  # intent/<source> keys subscribed
+    default_source: str = "planner"  # selected until an intent/select arrives

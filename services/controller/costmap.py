@@ -1,0 +1,100 @@
+"""Object-centric costmap: per-instance topological distances painted through instance masks.
+
+Distances are min-max normalised per image, encoded with a fixed 8-channel sine/cosine
+encoding and summed over the masks covering each pixel (DESIGN.md §3). Outliers
+(unmatched or unreachable instances) get the encoding of a fixed value outside [0, 1].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+N_CHANNELS = 8
+COSTMAP_SHAPE = (60, 80)  # rows x cols: the 240x320 camera image subsampled by 4
+# Normalised value given to outliers: outside the [0, 1] range of valid distances so the
+# lowest-frequency pair (monotonic over [0, 1]) separates it from every valid distance.
+OUTLIER_NORM = 1.5
+# Angular frequencies (pi/2) * 2^i: the first pair sweeps a quarter period over [0, 1],
+# so the encoding is injective on valid distances; the higher ones add resolution.
+FREQUENCIES = (np.pi / 2.0) * 2.0 ** np.arange(N_CHANNELS // 2)
+
+
+def normalise_distances(distances: np.ndarray, outlier: float) -> np.ndarray:
+    """Min-max normalise valid distances to [0, 1]; outliers (>= outlier, non-finite) -> OUTLIER_NORM.
+
+    The nearest visible instance maps to 0 and the farthest valid one to 1; when all valid
+    distances are equal they all map to 0 (each is as good as the best).
+    """
+    d = np.asarray(distances, dtype=np.float64).reshape(-1)
+    is_outlier = ~np.isfinite(d) | (d >= outlier)
+    out = np.full(d.shape, OUTLIER_NORM, dtype=np.float64)
+    valid = d[~is_outlier]
+    if valid.size:
+        lo, hi = valid.min(), valid.max()
+        span = hi - lo
+        out[~is_outlier] = (valid - lo) / span if span > 0 else 0.0
+    return out
+
+
+def encode(normalised: np.ndarray) -> np.ndarray:
+    """Fixed sine/cosine encoding: (K,) -> (K, 8) as [sin w0 p, cos w0 p, sin w1 p, ...]."""
+    p = np.asarray(normalised, dtype=np.float64).reshape(-1, 1) * FREQUENCIES[None, :]  # (K, 4)
+    enc = np.empty((p.shape[0], N_CHANNELS), dtype=np.float64)
+    enc[:, 0::2] = np.sin(p)
+    enc[:, 1::2] = np.cos(p)
+    return enc
+
+
+def paint(masks: np.ndarray, encodings: np.ndarray) -> np.ndarray:
+    """Sum the encodings of the masks covering each pixel: (K, H, W) bool x (K, 8) -> (8, H, W)."""
+    k, h, w = masks.shape
+    assert encodings.shape == (k, N_CHANNELS), (encodings.shape, k)
+    flat = masks.reshape(k, h * w).T.astype(np.float32)  # (H*W, K)
+    return np.ascontiguousarray((flat @ encodings.astype(np.float32)).T.reshape(N_CHANNELS, h, w))
+
+
+def masks_from_ids(instances: np.ndarray, instance_ids: np.ndarray) -> np.ndarray:
+    """One boolean mask per listed id from an instance-id image: (H, W) -> (K, H, W)."""
+    ids = np.asarray(instance_ids, dtype=np.int64).reshape(-1, 1, 1)
+    return instances[None, :, :] == ids
+
+
+def build_costmap(
+    instances: np.ndarray | None,
+    instance_ids: list[int] | np.ndarray,
+    distances: list[float] | np.ndarray,
+    outlier: float,
+    masks: np.ndarray | None = None,
+) -> np.ndarray:
+    """Costmap float32 (8, H, W) from an instance-id image (H, W) or a mask stack (K, H, W) bool.
+
+    Pixels of ids not listed in `instance_ids` stay 0 (uncovered). With a mask stack the masks
+    may overlap and the overlapping pixels carry the sum of the encodings.
+    """
+    ids = np.asarray(instance_ids, dtype=np.int64).reshape(-1)
+    dist = np.asarray(distances, dtype=np.float64).reshape(-1)
+    if ids.shape != dist.shape:
+        raise ValueError(
+            f"instance_ids has {ids.size} entries but distances has {dist.size}; "
+            "the planner must give one distance per instance"
+        )
+    if masks is None:
+        if instances is None:
+            raise ValueError("give either an instance-id image or a mask stack")
+        inst = np.asarray(instances)
+        if inst.ndim != 2:
+            raise ValueError(f"instances must be (H, W), got shape {inst.shape}")
+        masks = masks_from_ids(inst, ids)
+    elif masks.ndim != 3 or masks.shape[0] != ids.size:
+        raise ValueError(f"masks must be (K={ids.size}, H, W) bool, got shape {masks.shape}")
+    return paint(masks.astype(bool, copy=False), encode(normalise_distances(dist, outlier)))
+
+
+def costmap_from_guidance(guidance: object) -> np.ndarray:
+    """Costmap from a `Guidance`-like object (instances, instance_ids, distances, outlier)."""
+    return build_costmap(
+        np.asarray(guidance.instances),  # type: ignore[attr-defined]
+        guidance.instance_ids,  # type: ignore[attr-defined]
+        guidance.distances,  # type: ignore[attr-defined]
+        float(guidance.outlier),  # type: ignore[attr-defined]
+    )

@@ -1,0 +1,100 @@
+"""Controller logic: Guidance -> waypoints of the configured method (the FiLM network by
+default) with the intent of the operator-selected source (docs/architecture.md).
+Pure: messages in, messages out, no Zenoh."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import torch
+
+from services.controller.config import ControllerConfig
+from services.controller.intents import IntentSelector
+from services.controller.methods import REGISTRY, Method, NetworkMethod
+from services.controller.model import WaypointNet
+from shared import keys
+from shared.messages import CameraFrame, Guidance, Intent, IntentSelect, Message, Waypoints
+from shared.service import Reject
+
+log = logging.getLogger("intentreact.controller")
+
+
+class ControllerLogic:
+    def __init__(self, cfg: ControllerConfig, model: WaypointNet | None = None) -> None:
+        self.cfg = cfg
+        torch.set_num_threads(cfg.threads)
+        self.method: Method = (
+            NetworkMethod(model) if model is not None else REGISTRY[cfg.method](cfg)
+        )
+        log.info(
+            "service=controller method=%s weights=%s",
+            self.method.name,
+            cfg.weights if cfg.method == "network" else "-",
+        )
+        self.selector = IntentSelector(selected=cfg.default_source)
+        self.frame: CameraFrame | None = None
+        self.inputs: dict[str, tuple[type[Message], str]] = {
+            keys.GUIDANCE: (Guidance, "latest"),
+            keys.INTENT_SELECT: (IntentSelect, "fifo"),
+        }
+        for source in cfg.sources:
+            self.inputs[keys.intent(source)] = (Intent, "latest")
+        if self.method.needs_frames:
+            self.inputs[keys.FRAME] = (CameraFrame, "latest")
+
+    def handle(self, key: str, msg: Message, now: float) -> list[tuple[str, Message]]:
+        if key == keys.INTENT_SELECT:
+            assert isinstance(msg, IntentSelect)
+            keys.intent(msg.source)  # raises naming a malformed source name
+            log.info(
+                "service=controller intent_select=%s (was %s)", msg.source, self.selector.selected
+            )
+            self.selector.select(msg.source)
+            return []
+        if isinstance(msg, Intent):
+            self.selector.offer(
+                msg.source, msg.angle, msg.frame == "world", msg.stamp, msg.ttl_s, msg.vector
+            )
+            return []
+        if isinstance(msg, CameraFrame):
+            self.frame = msg
+            return []
+        assert isinstance(msg, Guidance)
+        return [(keys.WAYPOINTS, self.waypoints(msg, now))]
+
+    def waypoints(self, g: Guidance, now: float) -> Waypoints:
+        if g.instances.shape != (60, 80):
+            raise Reject("shape", f"guidance instances {g.instances.shape}, expected (60, 80)")
+        if self.method.uses_intent:
+            planner_vec = (float(g.intent[0]), float(g.intent[1])) if g.intent_valid else None
+            r = self.selector.resolve(now, g.pose[2], planner_vec)
+            intent, source, fallback = r.vector, r.source, r.fallback
+        else:  # baselines and ObjectReact weights: no intent is used, and the message says so
+            intent, source, fallback = (0.0, 0.0), "none", False
+        wp = np.asarray(self.method.waypoints(g, intent, self.frame), np.float32)
+        return Waypoints(
+            **g.header(),
+            waypoints=wp,
+            intent=intent,
+            intent_source=source,
+            fallback=fallback,
+            method=self.method.name,
+            pose=g.pose,
+        )
+
+    def stats_extra(self) -> dict:
+        extra: dict = {
+            "method": self.method.name,
+            "selected_source": self.selector.selected,
+            "fallbacks": self.selector.fallbacks,
+            "intent_used": dict(self.selector.used),
+        }
+        if isinstance(self.method, NetworkMethod):
+            extra["costmap_ms_p50"] = (
+                float(np.median(self.method.costmap_ms)) if self.method.costmap_ms else 0.0
+            )
+            extra["inference_ms_p50"] = (
+                float(np.median(self.method.infer_ms)) if self.method.infer_ms else 0.0
+            )
+        return extra
