@@ -146,6 +146,8 @@ class SimLogic:
                 "episode_done",
                 f"episode {self.episode.episode_id} ended at step {self.step}; send a SimReset",
             )
+        if self._last_frame is None:  # e.g. a watchdog stop before the first frame was sent
+            raise Reject("no_frame", f"command for frame {msg.seq} before any frame was published")
         if msg.seq != self.seq:
             raise Reject("stale_cmd", f"command for frame {msg.seq}, current frame {self.seq}")
         self._advance(msg.v, msg.w, self.cfg.step_dt)

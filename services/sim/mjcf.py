@@ -32,7 +32,9 @@ def scene_to_mjcf(scene: Scene, cfg: SimConfig) -> str:
         "  </visual>",
         f'  <statistic extent="{cfg.extent}" center="{_f(cx, cy, 1.0)}"/>',
         "  <default>",
-        '    <geom contype="1" conaffinity="1" condim="3" friction="0.0 0 0" solref="0.005 1" solimp="0.95 0.99 0.001"/>',
+        # condim 1: frictionless contacts are normal-only; condim 3 with zero friction made the
+        # solver degenerate in wall corners and shot the robot away at ~1000 m/s.
+        '    <geom contype="1" conaffinity="1" condim="1" friction="0.0 0 0" solref="0.005 1" solimp="0.95 0.99 0.001"/>',
         "  </default>",
         "  <worldbody>",
         f'    <light directional="true" castshadow="false" pos="{_f(cx, cy, 5)}" dir="0.3 0.2 -1" diffuse="0.5 0.5 0.5"/>',

@@ -75,3 +75,14 @@ def test_reset_with_heading_offset_turns_the_start_and_reports_latency() -> None
     assert t.shortest > 0 and t.initial_distance >= 5.0 and t.travelled == 0.0
     lg.handle(keys.CMD, VelocityCommand(seq=f.seq, stamp=10.0, v=0.3, w=0.0), 10.04)
     assert lg.stats_extra()["loop_latency_ms_p50"] == pytest.approx(40.0, abs=1e-6)
+
+
+def test_lockstep_ignores_commands_before_its_first_frame() -> None:
+    # a safety watchdog stop (seq 0) racing the first SimReset must not step the world
+    lg = logic(wait_for_reset=True)
+    assert lg.tick(5.0) == []
+    with pytest.raises(Reject, match="no_frame"):
+        lg.handle(keys.CMD, VelocityCommand(seq=lg.seq, v=0.0, w=0.0, stopped=True), 5.1)
+    assert lg.step == 0
+    f, t = frame_of(lg.handle(keys.SIM_RESET, SimReset(scene_seed=0, task="imitate"), 6.0))
+    assert t.step == 0 and f.stamp == 0.0  # lock-step frames carry simulated time

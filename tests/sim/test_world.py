@@ -153,3 +153,19 @@ def test_traversal_round_trip_and_errors(tmp_path, room_sim: Simulator) -> None:
     np.savez(bad, version=np.int64(1), rgb=trav.rgb)
     with pytest.raises(TraversalError, match="bad.npz"):
         load_traversal(bad)
+
+
+def test_pushing_into_a_wall_corner_never_launches_the_robot() -> None:
+    """Scene 100001 has a corner where two wall boxes meet; with condim-3 frictionless
+    contacts the solver shot the robot away at ~1000 m/s there."""
+    from services.sim.scene import generate_scene
+
+    sim = Simulator(generate_scene(100001))
+    sim.reset((10.17, 1.763, -0.398))
+    for _ in range(40):
+        before = sim.pose.copy()
+        res = sim.step(0.5, -0.07, dt=0.1)
+        assert np.hypot(*(res.pose[:2] - before[:2])) <= 0.5 * 0.1 + 1e-3
+    assert res.collided
+    assert 10.0 < sim.pose[0] < 10.44 - 0.18 + 0.01 and 1.58 + 0.18 - 0.01 < sim.pose[1] < 2.0
+    sim.close()
