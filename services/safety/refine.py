@@ -6,8 +6,8 @@ Order of preference, so the controller's intent survives wherever it is safe:
    least `min_distance` away;
 3. the nearest direction within +-`search_deg` (smallest angular change first; between the
    two sides, the more open one) that is free for `min_distance`;
-4. nothing feasible: turn in place toward the most open direction (a round base can always
-   rotate on the spot), or stop when no direction is open at all.
+4. nothing feasible: turn in place toward the open direction closest to the intent (a round
+   base can always rotate on the spot), else the most open one; stop when none is open.
 Waypoints with x <= 0 ask for no forward motion (the control law gives v = 0); they pass
 unchanged because rotating in place cannot hit anything.
 """
@@ -108,7 +108,14 @@ def refine_waypoint(
     if open_d.max() <= 0.0:
         return Refinement((0.0, 0.0), True, True, False, "no_free_space")
     change = np.abs(np.arctan2(np.sin(around - theta), np.cos(around - theta)))
-    best = np.lexsort((change, -open_d))[0]  # most open, then closest to the intent
+    # Turn toward the open direction closest to the intent, so the robot keeps turning the
+    # way the controller wants instead of flipping to whichever side is more open (which
+    # made it rock left-right on the spot); only when nothing is open enough, the most open.
+    open_enough = open_d >= min(p.min_distance, p.turn_probe)
+    if open_enough.any():
+        best = int(np.flatnonzero(open_enough)[np.argmin(change[open_enough])])
+    else:
+        best = int(np.lexsort((change, -open_d))[0])
     return Refinement(_point(around[best], open_d[best]), True, False, True, "turn_in_place")
 
 

@@ -101,3 +101,18 @@ def test_robot_inside_margin_may_leave_away_from_the_wall_but_not_toward_it() ->
 def test_non_finite_waypoint_is_an_error() -> None:
     with pytest.raises(ValueError, match="finite"):
         refine_waypoint(bev_of([]), (math.nan, 0.0))
+
+
+def test_turn_in_place_keeps_turning_toward_the_intent_not_to_the_more_open_side() -> None:
+    # The intent points 83 deg left; the left is walled off, a gap 0-20 deg left is open for
+    # 0.6 m, the right is wide open. Turning right (most open) made the robot rock left-right.
+    bev = bev_of([])
+    x, y = bev.spec.centers()
+    ang, rng = np.degrees(np.arctan2(y, x)), np.hypot(x, y)
+    wall = ((ang >= 20) & (rng > 0.3)) | ((ang >= 0) & (ang < 20) & (rng > 0.6 + RADIUS))
+    bev.blocked[:] = wall
+    bev.core[:] = wall
+    res = refine_waypoint(bev, (0.2, 1.7))
+    assert res.turn_in_place and res.reason == "turn_in_place"
+    turn = math.degrees(math.atan2(res.waypoint[1], res.waypoint[0]))
+    assert 0 <= turn < 20, turn  # toward the intent's side
