@@ -63,13 +63,16 @@ def bench(
 
 
 def demo(
-    seed: int = typer.Option(100001, help="scene seed (>= 100000: never trained on)"),
+    seed: int = typer.Option(100008, help="scene seed (>= 100000: never trained on)"),
     offset: float = typer.Option(180.0, help="initial heading offset from the route, degrees"),
     out: Path = typer.Option(Path("runs/demo"), help="result.json, trajectory.png, run.gif"),
     timeout_s: float = typer.Option(240.0, help="give up after this many seconds of driving"),
+    method: str = typer.Option(
+        "intentreact", help="intentreact (intent + BEV), +intent (no BEV), objectreact"
+    ),
 ) -> None:
     """The main job: one real-time Opposite episode through router + services + simulator."""
     from services.evaluation.demo import run_demo
 
-    result = run_demo(seed, offset, out, timeout_s)
+    result = run_demo(seed, offset, out, timeout_s, method)
     raise typer.Exit(0 if result["steps"] > 0 else 1)

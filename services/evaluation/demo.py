@@ -75,8 +75,14 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def run_demo(seed: int, offset_deg: float, out: Path, timeout_s: float = 240.0) -> dict:
-    from services.evaluation.methods import WEIGHTS
+def run_demo(
+    seed: int,
+    offset_deg: float,
+    out: Path,
+    timeout_s: float = 240.0,
+    method_name: str = "intentreact",
+) -> dict:
+    from services.evaluation import methods
     from services.evaluation.stack import map_for
     from services.sim.episodes import make_episodes
     from services.sim.geodesic import Geodesic
@@ -85,13 +91,20 @@ def run_demo(seed: int, offset_deg: float, out: Path, timeout_s: float = 240.0) 
     from shared.bus import Bus, BusSettings
     from shared.launcher import Launcher
 
-    weights = WEIGHTS / "intentreact.pt"
+    method = methods.get(method_name)
+    if method.controller != "network":
+        raise SystemExit(f"the demo runs a learned controller; {method_name!r} is a baseline")
+    weights = method.weights_path
     if not weights.exists():
         raise SystemExit(
             f"{weights} is missing: train it with 'intentreact train run --config full'"
         )
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.time()
+    print(
+        f"      method {method.name}: weights {weights.name}, BEV refinement "
+        f"{'on' if method.refine else 'off'}"
+    )
     print(f"[1/4] scene {seed}: generating the apartment, its teach run and object map")
     scene = generate_scene(seed)
     sim, geo = Simulator(scene), Geodesic(scene)
@@ -110,6 +123,7 @@ def run_demo(seed: int, offset_deg: float, out: Path, timeout_s: float = 240.0) 
         "IR_PLANNER_MAP_PATH": str(map_path),
         "IR_PLANNER_GOAL_OBJECT": str(ep.goal_object),
         "IR_CONTROLLER_WEIGHTS": str(weights),
+        "IR_SAFETY_REFINE": str(method.refine).lower(),
         "IR_SIM_MODE": "realtime",
         "IR_SIM_CAMERA_HZ": str(CAMERA_HZ),
         "IR_SIM_SCENE_SEED": str(seed),
@@ -176,6 +190,7 @@ def run_demo(seed: int, offset_deg: float, out: Path, timeout_s: float = 240.0) 
     spl = float(t.success) * t.shortest / max(t.travelled, t.shortest)
     extra = rec.sim_stats.extra if rec.sim_stats else {}
     result = {
+        "method": method.name,
         "scene_seed": seed,
         "heading_offset_deg": offset_deg,
         "success": bool(t.success),
@@ -234,7 +249,7 @@ def write_outputs(rec: Recorder, scene, ep, result: dict, out: Path) -> None:
         scene_seed=ep.scene_seed,
         task="opposite",
         index=0,
-        method="intentreact",
+        method=result["method"],
         experiment="demo",
         success=result["success"],
         steps=result["steps"],

@@ -40,7 +40,8 @@ def episode_env(
         "IR_CONTROLLER_THREADS": "1",
         "IR_SAFETY_REFINE": str(m.refine).lower(),
         # lock-step: the world waits for the command, so a slow first frame is not stale
-        "IR_SAFETY_DEPTH_TIMEOUT_S": "30", "IR_SAFETY_WAYPOINT_TIMEOUT_S": "30",
+        "IR_SAFETY_DEPTH_TIMEOUT_S": "30",
+        "IR_SAFETY_WAYPOINT_TIMEOUT_S": "30",
         "IR_SIM_MODE": "lockstep",
         "IR_SIM_WAIT_FOR_RESET": "true",
         "IR_SIM_RESEND_S": "30",
