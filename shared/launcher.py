@@ -56,6 +56,15 @@ def compose_services(path: Path = COMPOSE, profiles: tuple[str, ...] = ()) -> li
     return out
 
 
+def free_port() -> int:
+    """A free TCP port on loopback for an embedded router."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def module_of(spec: ServiceSpec) -> str:
     """The Python module a compose command runs (`python -m MODULE`)."""
     cmd = spec.command

@@ -67,14 +67,6 @@ class Recorder:
             return self.truth[max(self.truth)] if self.truth else None
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def run_demo(
     seed: int,
     offset_deg: float,
@@ -89,7 +81,7 @@ def run_demo(
     from services.sim.scene import generate_scene
     from services.sim.world import Simulator
     from shared.bus import Bus, BusSettings
-    from shared.launcher import Launcher
+    from shared.launcher import Launcher, free_port
 
     method = methods.get(method_name)
     if method.controller != "network":
@@ -116,7 +108,7 @@ def run_demo(
         f"shortest path {ep.shortest_path_length:.1f} m, map {map_path}"
     )
 
-    port = _free_port()
+    port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     env = {
         "IR_PERCEPTION_MAP_PATH": str(map_path),

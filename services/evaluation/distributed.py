@@ -6,7 +6,6 @@ state fresh, so it is meant for checks on a few seeds, not the full run."""
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 from pathlib import Path
@@ -18,12 +17,6 @@ from shared import codec, keys
 from shared.messages import SimReset, SimTruth
 
 SERVICES = ("perception", "planner", "controller", "safety", "sim")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def episode_env(
@@ -71,9 +64,9 @@ def run_distributed(
     timeout_s: float = 600.0,
 ) -> EpisodeResult:
     from shared.bus import Bus, BusSettings
-    from shared.launcher import Launcher
+    from shared.launcher import Launcher, free_port
 
-    port = _free_port()
+    port = free_port()
     log_dir.mkdir(parents=True, exist_ok=True)
     log_path = log_dir / f"{job.key.replace('|', '_')}.log"
     launcher = Launcher(
