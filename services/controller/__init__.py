@@ -6,6 +6,8 @@ Public API:
     model.ModelConfig, model.WaypointNet(cfg)(costmap, intent, remaining) -> (B, 10, 4)
     model.save_checkpoint(path, model, data, metrics) / model.load_checkpoint(path) -> Checkpoint
     intents.IntentSelector: latest intent per source, the selected source, fallback to the planner
-    logic.ControllerLogic(cfg): Guidance / Intent / IntentSelect / Goal in -> Waypoints out
+    methods.REGISTRY: "network" (weights decide IntentReact / ObjectReact), "robohop", "tango"
+    logic.ControllerLogic(cfg): Guidance / Intent / IntentSelect (/ CameraFrame for TANGO) in
+        -> Waypoints out (intent used, its source, fallback flag)
     train.run(train.get_config("tiny" | "full")) ; cli.train_app (`intentreact train data|run`)
 """

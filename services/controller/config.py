@@ -18,6 +18,8 @@ class ControllerConfig(ServiceConfig):
 
     method: Literal["network", "robohop", "tango"] = "network"  # the baselines need no weights
     weights: Path = WEIGHTS_DIR / "intentreact.pt"  # objectreact.pt runs the no-intent baseline
-    threads: int = Field(2, ge=1, le=16)  # torch intra-op threads: fixed so latency is predictable
+    # torch intra-op threads, fixed so latency is predictable. 1, not 2: on a shared 2-core box
+    # two threads oversubscribe (measured p50 56 ms vs 2.5 ms with one, bench/controller.py).
+    threads: int = Field(1, ge=1, le=16)
     sources: list[str] = ["planner", "goal", "operator"]  # intent/<source> keys subscribed
     default_source: str = "planner"  # selected until an intent/select arrives
