@@ -15,6 +15,7 @@ class Limits:
     v_max: float = 0.5
     w_max: float = 1.0
     smoothing: float = 0.5  # weight of the new command, 1.0 = no smoothing
+    behind_deg: float = 120.0  # a waypoint further round than this keeps the current turn
 
 
 def control_law(
@@ -27,10 +28,18 @@ def control_law(
 
     Speed-ups are smoothed, slow-downs are not: smoothing must never delay braking, because
     the refined waypoint's distance is the free space left ahead. No reversing: the camera
-    only sees forward."""
+    only sees forward.
+
+    A waypoint behind the robot (bearing beyond +-`behind_deg`) keeps the turn direction
+    already under way: its bearing flips sign across +-180 deg with every small heading
+    change, and following the sign rocked the robot left-right on the spot for good."""
     lim = limits or Limits()
     dx, dy = waypoint
-    w_raw = 0.0 if dx == 0.0 and dy == 0.0 else lim.k_w * math.atan2(dy, dx)
+    bearing = 0.0 if dx == 0.0 and dy == 0.0 else math.atan2(dy, dx)
+    w_prev = previous[1]
+    if abs(bearing) > math.radians(lim.behind_deg) and bearing * w_prev < 0.0:
+        bearing -= math.copysign(2.0 * math.pi, bearing)  # the same heading, the other way
+    w_raw = lim.k_w * bearing
     w_new = min(max(w_raw, -lim.w_max), lim.w_max)
     v_new = 0.0 if turn_in_place else min(max(lim.k_v * dx, 0.0), lim.v_max)
     v_prev, w_prev = previous

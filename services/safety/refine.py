@@ -8,6 +8,8 @@ Order of preference, so the controller's intent survives wherever it is safe:
    two sides, the more open one) that is free for `min_distance`;
 4. nothing feasible: turn in place toward the open direction closest to the intent (a round
    base can always rotate on the spot), else the most open one; stop when none is open.
+   When that direction is already within +-`drive_deg` of straight ahead, drive along it
+   (a detour) instead: turning toward it would not move the robot at all.
 Waypoints with x <= 0 ask for no forward motion (the control law gives v = 0); they pass
 unchanged because rotating in place cannot hit anything.
 """
@@ -29,6 +31,7 @@ class RefineParams:
     search_step_deg: float = 5.0
     turn_step_deg: float = 10.0
     turn_probe: float = 1.0  # how far to look when choosing the most open direction
+    drive_deg: float = 30.0  # open directions this near straight ahead are driven, not turned to
 
 
 @dataclass(frozen=True)
@@ -116,6 +119,10 @@ def refine_waypoint(
         best = int(np.flatnonzero(open_enough)[np.argmin(change[open_enough])])
     else:
         best = int(np.lexsort((change, -open_d))[0])
+    if abs(around[best]) <= math.radians(p.drive_deg) and open_d[best] >= p.min_distance:
+        # Already (nearly) facing it: rotating toward it would leave the robot standing still
+        # for good, with the intent behind a wall; drive the detour instead.
+        return Refinement(_point(around[best], open_d[best]), True, False, False, "detour")
     return Refinement(_point(around[best], open_d[best]), True, False, True, "turn_in_place")
 
 

@@ -39,3 +39,21 @@ def test_speed_up_is_smoothed_braking_is_not() -> None:
     assert v == pytest.approx(0.1)  # brakes at once
     _, w = control_law((1.0, 1.0), (0.0, 0.0), lim)
     assert w == pytest.approx(0.5 * math.pi / 4)
+
+
+def test_waypoint_behind_keeps_the_turn_under_way() -> None:
+    # A waypoint straight behind whose lateral sign flips every step (what the network
+    # gives with the goal behind): the robot must keep turning one way, not rock.
+    prev, ws = (0.0, 0.0), []
+    for i in range(12):
+        dy = 0.1 if i % 2 else -0.1
+        prev = control_law((-1.4, dy), prev, Limits())
+        ws.append(prev[1])
+    assert all(w < 0 for w in ws)  # the first step chose the right-hand turn (dy < 0)
+    assert ws[-1] == pytest.approx(-1.0, abs=1e-3)  # and it runs at full rate
+    # Within +-behind_deg the bearing's own sign rules, whatever the previous turn.
+    _, w = control_law((-0.2, 1.0), (0.0, -1.0), NO_SMOOTH)
+    assert w == 1.0
+    # Behind but on the side of the turn already under way: no change.
+    _, w = control_law((-1.0, -0.1), (0.0, -0.5), NO_SMOOTH)
+    assert w == -1.0

@@ -104,15 +104,31 @@ def test_non_finite_waypoint_is_an_error() -> None:
 
 
 def test_turn_in_place_keeps_turning_toward_the_intent_not_to_the_more_open_side() -> None:
-    # The intent points 83 deg left; the left is walled off, a gap 0-20 deg left is open for
+    # The intent points 83 deg left; the left is walled off, a gap 35-50 deg left is open for
     # 0.6 m, the right is wide open. Turning right (most open) made the robot rock left-right.
     bev = bev_of([])
     x, y = bev.spec.centers()
     ang, rng = np.degrees(np.arctan2(y, x)), np.hypot(x, y)
-    wall = ((ang >= 20) & (rng > 0.3)) | ((ang >= 0) & (ang < 20) & (rng > 0.6 + RADIUS))
+    gap = (ang >= 35) & (ang < 50)
+    wall = (((ang >= 0) & ~gap) & (rng > 0.3)) | (gap & (rng > 0.6 + RADIUS))
     bev.blocked[:] = wall
     bev.core[:] = wall
-    res = refine_waypoint(bev, (0.2, 1.7))
+    res = refine_waypoint(bev, (0.2, 1.7), RefineParams(search_deg=30.0))
     assert res.turn_in_place and res.reason == "turn_in_place"
     turn = math.degrees(math.atan2(res.waypoint[1], res.waypoint[0]))
-    assert 0 <= turn < 20, turn  # toward the intent's side
+    assert 35 <= turn < 50, turn  # toward the intent's side
+
+
+def test_open_direction_straight_ahead_is_driven_not_turned_to() -> None:
+    # Wall on the left 0.3 m away, the intent 70 deg left into it (a door further back):
+    # every direction the side search tries is blocked, and the nearest open one is straight
+    # ahead. Turning in place toward it left the robot standing still for the whole episode.
+    bev = bev_of([])
+    x, y = bev.spec.centers()
+    wall = y > 0.3 - RADIUS - 0.05
+    bev.blocked[:] = wall
+    bev.core[:] = y > 0.3 - RADIUS
+    res = refine_waypoint(bev, (0.5, 1.4))
+    assert res.reason == "detour" and not res.turn_in_place and not res.stopped
+    dx, dy = res.waypoint
+    assert dx >= 0.4 and abs(math.degrees(math.atan2(dy, dx))) <= 30
