@@ -51,9 +51,23 @@ def test_waypoint_behind_keeps_the_turn_under_way() -> None:
         ws.append(prev[1])
     assert all(w < 0 for w in ws)  # the first step chose the right-hand turn (dy < 0)
     assert ws[-1] == pytest.approx(-1.0, abs=1e-3)  # and it runs at full rate
-    # Within +-behind_deg the bearing's own sign rules, whatever the previous turn.
-    _, w = control_law((-0.2, 1.0), (0.0, -1.0), NO_SMOOTH)
+    # While driving, within +-behind_deg the bearing's own sign rules, whatever the turn.
+    _, w = control_law((-0.2, 1.0), (0.3, -1.0), NO_SMOOTH)
     assert w == 1.0
     # Behind but on the side of the turn already under way: no change.
     _, w = control_law((-1.0, -0.1), (0.0, -0.5), NO_SMOOTH)
     assert w == -1.0
+
+
+def test_rotating_in_place_does_not_reverse_for_the_other_side() -> None:
+    # Rotating left on the spot toward the open direction the safety layer offered; now the
+    # controller's own waypoint asks for 91 deg right (it alternated like this for 200
+    # steps in scene 100014): keep turning left.
+    _, w = control_law((-0.02, -1.34), (0.0, 0.5), NO_SMOOTH)
+    assert w == 1.0
+    # A small overshoot is corrected the usual way.
+    _, w = control_law((1.0, 0.1), (0.0, -0.5), NO_SMOOTH, turn_in_place=True)
+    assert w == pytest.approx(math.atan2(0.1, 1.0))
+    # Once the robot drives, a new turn may go either way.
+    _, w = control_law((0.84, 0.55), (0.2, -0.5), NO_SMOOTH, turn_in_place=True)
+    assert w == pytest.approx(math.atan2(0.55, 0.84))
