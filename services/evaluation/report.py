@@ -219,18 +219,24 @@ def write_tables(rows: list[dict], out_md: str | Path) -> Path:
         )
     md += _table(["α", "SR (%)", "SPL", "SSPL", "Retention"], body)
 
-    abl = summarize_rows(
-        [r for r in rows if r["experiment"] == "ablation" and r["task"] == "imitate"], ("method",)
-    )
-    md += ["", "## Ablation (Imitate)", "", _n_line(abl.values()), ""]
+    abl_rows = [r for r in rows if r["experiment"] == "ablation" and r["task"] == "imitate"]
+    abl = summarize_rows(abl_rows, ("method",))
+    md += ["", "## Ablation (Imitate)", ""]
+    md += [
+        "Contacts = mean simulator steps in contact with an obstacle per episode (the no-BEV "
+        "variants slide along walls). " + _n_line(abl.values()),
+        "",
+    ]
     body = []
     for m in ABLATION_METHODS:
         s = abl.get((m,))
+        contacts = [r.get("collisions", 0) for r in abl_rows if r["method"] == m]
         body.append(
             [ABLATION_LABELS.get(m, m), _num(s.mean_steps if s else None)]
             + (_triple(s).split(" / ") if s else [DASH] * 3)
+            + [_num(sum(contacts) / len(contacts)) if contacts else DASH]
         )
-    md += _table(["Method", "Steps", "SR (%)", "SPL", "SSPL"], body)
+    md += _table(["Method", "Steps", "SR (%)", "SPL", "SSPL", "Contacts"], body)
 
     out = Path(out_md)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -85,6 +85,8 @@ def rows() -> list[dict]:
     out += [row("noise", "intentreact", noise_deg=a) for a in (0, 0, 10)]
     out += [row("noise", "intentreact", ok=False, dt=10, noise_deg=10)]
     out += three("ablation", "intentreact")
+    for r, c in zip(out[-3:], (0, 5, 7), strict=True):
+        r["collisions"] = c  # mean 4.0 contacts per episode
     return out
 
 
@@ -125,7 +127,7 @@ def test_tables_golden(rows, tmp_path):
     assert "| 0° | 100.0 | 100.0 | 100.0 | 1.00 |" in lines
     assert "| 10° | 50.0 | 50.0 | 50.0 | 0.50 |" in lines
     assert "| 5° | – | – | – | – |" in lines
-    assert "| both (IntentReact) | 80.0 | 66.7 | 60.0 | 68.3 |" in lines
+    assert "| both (IntentReact) | 80.0 | 66.7 | 60.0 | 68.3 | 4.0 |" in lines
     assert "| Imitate | +10.0 | ≥ +0 | met |" in lines
     assert "| Shortcut | – | ≥ +10 | – |" in lines
 
