@@ -24,6 +24,7 @@ def control_law(
     previous: tuple[float, float] = (0.0, 0.0),
     limits: Limits | None = None,
     turn_in_place: bool = False,
+    keep_turn: bool = True,
 ) -> tuple[float, float]:
     """(v, w) for `waypoint`, smoothed against the previous command.
 
@@ -36,14 +37,16 @@ def control_law(
     change, and following the sign rocked the robot left-right on the spot for good. Likewise
     while rotating in place, a request to turn back the other way by more than
     `reverse_deg` keeps the turn under way (the safety layer's open side and the
-    controller's side can alternate); small overshoots are corrected as usual."""
+    controller's side can alternate); small overshoots are corrected as usual. The caller
+    clears `keep_turn` once the robot has spun a full turn on the spot, so a turn it keeps
+    can never become an endless spin."""
     lim = limits or Limits()
     dx, dy = waypoint
     v_new = 0.0 if turn_in_place else min(max(lim.k_v * dx, 0.0), lim.v_max)
     bearing = 0.0 if dx == 0.0 and dy == 0.0 else math.atan2(dy, dx)
     v_prev, w_prev = previous
     keep = math.radians(lim.reverse_deg if v_new == 0.0 and v_prev == 0.0 else lim.behind_deg)
-    if abs(bearing) > keep and bearing * w_prev < 0.0:
+    if keep_turn and abs(bearing) > keep and bearing * w_prev < 0.0:
         bearing -= math.copysign(2.0 * math.pi, bearing)  # the same heading, the other way
     w_new = min(max(lim.k_w * bearing, -lim.w_max), lim.w_max)
     a = lim.smoothing

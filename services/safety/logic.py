@@ -61,6 +61,8 @@ class SafetyLogic:
         self._waypoints_at: float | None = None
         self._controller_alive = True  # the runtime's watch delivers the current state first
         self._previous = (0.0, 0.0)
+        self._spun = 0.0  # radians turned on the spot since the robot last translated
+        self._last_stamp: float | None = None
         self.reasons: Counter[str] = Counter()
 
     # --- inputs -------------------------------------------------------------------------
@@ -117,7 +119,7 @@ class SafetyLogic:
         ref = refine_waypoint(self.bev, raw, self.refine_params)
         if ref.stopped:
             return self._stop(ref.reason, now, raw)
-        v, w = control_law(ref.waypoint, self._previous, self.limits, ref.turn_in_place)
+        v, w = self._control(wp, ref.waypoint, ref.turn_in_place)
         v_safe = limit_speed(self.bev, v, w, self.cfg.brake_horizon_s)
         reason = ref.reason if v_safe == v else f"{ref.reason}+slowed"
         v = v_safe
@@ -138,12 +140,36 @@ class SafetyLogic:
     def _unrefined(self, wp: Waypoints, raw: tuple[float, float]) -> VelocityCommand:
         """The no-BEV ablation: the control law on the raw waypoint; only the watchdog and
         the base's own contact stop the robot."""
-        v, w = control_law(raw, self._previous, self.limits, turn_in_place=raw[0] <= 0.0)
+        v, w = self._control(wp, raw, raw[0] <= 0.0)
         self._previous = (v, w)
         self.reasons["unrefined"] += 1
-        return VelocityCommand(**wp.header(), v=v, w=w, raw_waypoint=raw, refined_waypoint=raw,
-                               refined=False, stopped=False, reason="unrefined",
-                               bev=self._bev_image())
+        return VelocityCommand(
+            **wp.header(),
+            v=v,
+            w=w,
+            raw_waypoint=raw,
+            refined_waypoint=raw,
+            refined=False,
+            stopped=False,
+            reason="unrefined",
+            bev=self._bev_image(),
+        )
+
+    def _control(
+        self, wp: Waypoints, waypoint: tuple[float, float], turn_in_place: bool
+    ) -> tuple[float, float]:
+        """The control law, told whether the turn under way may still be kept: not after a
+        full turn on the spot (measured from the frame stamps the waypoints carry)."""
+        v_prev, w_prev = self._previous
+        if self._last_stamp is not None and v_prev == 0.0:
+            self._spun += abs(w_prev) * max(0.0, wp.stamp - self._last_stamp)
+        else:
+            self._spun = 0.0
+        self._last_stamp = wp.stamp
+        keep = self._spun < 2.0 * np.pi
+        if not keep:
+            self._spun = 0.0  # a fresh choice of side, then the turn is kept again
+        return control_law(waypoint, self._previous, self.limits, turn_in_place, keep_turn=keep)
 
     def _stop(
         self, reason: str, now: float, raw: tuple[float, float] = (0.0, 0.0)

@@ -174,10 +174,12 @@ def test_images_sharing_no_object_are_bridged_along_the_route():
     """Around a corner the camera sees only new objects: the route must stay one graph."""
     from services.planner.builder import ImageNodes, bridge_edges
 
-    images = [ImageNodes(0, np.array([0, 1]), np.array([10, 11], np.int32)),
-              ImageNodes(1, np.array([], np.int64), np.array([], np.int32)),  # walls only
-              ImageNodes(2, np.array([2, 3]), np.array([12, 13], np.int32)),
-              ImageNodes(3, np.array([4]), np.array([12], np.int32))]
+    images = [
+        ImageNodes(0, np.array([0, 1]), np.array([10, 11], np.int32)),
+        ImageNodes(1, np.array([], np.int64), np.array([], np.int32)),  # walls only
+        ImageNodes(2, np.array([2, 3]), np.array([12, 13], np.int32)),
+        ImageNodes(3, np.array([4]), np.array([12], np.int32)),
+    ]
     points = np.array([[0, 0, 0], [1, 0, 0], [3, 0, 0], [5, 0, 0], [3, 0, 0.0]])
     intra = [(0, 1, 1.0), (2, 3, 2.0), (2, 4, 0.0)]
     bridges = bridge_edges(images, points, intra)

@@ -117,3 +117,20 @@ def test_refine_off_executes_the_raw_waypoint_even_into_a_wall() -> None:
     cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(2.0, 0.0, 1, 0.0), 0.01))
     assert cmd.reason == "unrefined" and not cmd.refined and not cmd.stopped
     assert cmd.refined_waypoint == (2.0, 0.0) and cmd.v == 0.5 and cmd.w == 0.0
+
+
+def test_turn_kept_on_the_spot_ends_after_one_full_turn() -> None:
+    # The first waypoint is behind-left, every later one behind-right: the robot keeps its
+    # first turn (left) on the spot, but after a full turn of 2 pi the side is chosen
+    # afresh, so a kept turn can never become an endless spin.
+    logic = SafetyLogic(SafetyConfig(smoothing=1.0))
+    ws, dt = [], 0.25
+    for i in range(40):
+        t = i * dt
+        logic.handle(keys.FRAME, camera([], i, t), t)
+        y = 1.0 if i == 0 else -1.0
+        cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(-1.0, y, i, t), t + 0.01))
+        ws.append(cmd.w)
+    first_right = next(i for i, w in enumerate(ws) if w < 0)
+    assert all(w == 1.0 for w in ws[:first_right])  # the left turn was kept...
+    assert 2 * np.pi <= first_right * dt * 1.0 < 2 * np.pi + 2 * dt  # ...for one full turn

@@ -33,9 +33,15 @@ def test_router_image_matches_installed_zenoh():
             assert svc["environment"]["IR_CONNECT"] == '["tcp/router:7447"]', name
 
 
-@pytest.mark.skipif(shutil.which("docker-compose") is None,
-                    reason="Debian's docker-compose is not installed (apt-get install docker-compose)")
+@pytest.mark.skipif(
+    shutil.which("docker-compose") is None,
+    reason="Debian's docker-compose is not installed (apt-get install docker-compose)",
+)
 def test_docker_compose_config_validates():
-    r = subprocess.run(["docker-compose", "-f", str(COMPOSE), "--profile", "sim", "config", "-q"],
-                       capture_output=True, text=True, cwd=COMPOSE.parent)
+    r = subprocess.run(
+        ["docker-compose", "-f", str(COMPOSE), "--profile", "sim", "config", "-q"],
+        capture_output=True,
+        text=True,
+        cwd=COMPOSE.parent,
+    )
     assert r.returncode == 0, r.stderr

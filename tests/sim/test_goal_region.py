@@ -1,7 +1,6 @@
 """The goal region ("within 1 m of the goal") never reaches through a wall, and every task's
 teach run images its goal so the planner can plan to it."""
 
-import numpy as np
 import pytest
 
 from services.sim.episodes import make_episodes
