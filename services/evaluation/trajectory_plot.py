@@ -10,48 +10,17 @@ from typing import TYPE_CHECKING
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.patches as mpatches  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 from services.sim.metrics import spl  # noqa: E402
+from services.sim.view import draw_layout  # noqa: E402
 
 if TYPE_CHECKING:
     from services.evaluation.episode import EpisodeResult
     from services.sim.episodes import Episode
     from services.sim.shapes import Scene
-
-
-def draw_scene(ax, scene: Scene, goal_object: int | None = None) -> None:
-    """Rooms, walls, doors and objects with their ids onto `ax` (services.sim.view only writes
-    whole files, so the figure here can add layers on top)."""
-    for room in scene.rooms:
-        r = room.bounds
-        ax.add_patch(
-            mpatches.Rectangle((r.xmin, r.ymin), r.width, r.height, color="0.95", zorder=0)
-        )
-    for w in scene.walls:
-        ax.add_patch(mpatches.Rectangle((w.xmin, w.ymin), w.width, w.height, color="0.1", zorder=2))
-    for door in scene.doors:
-        x, y = door.center
-        dx, dy = (door.width / 2, 0.0) if door.axis == "x" else (0.0, door.width / 2)
-        ax.plot([x - dx, x + dx], [y - dy, y + dy], color="saddlebrown", lw=3, zorder=3)
-    for obj in scene.objects:
-        fp, goal = obj.footprint(), obj.id == goal_object
-        ax.add_patch(
-            mpatches.Rectangle(
-                (fp.xmin, fp.ymin),
-                fp.width,
-                fp.height,
-                fc=obj.geoms[0].rgba[:3],
-                ec="red" if goal else "0.3",
-                lw=2.5 if goal else 0.5,
-                alpha=0.8,
-                zorder=4,
-            )
-        )
-        ax.text(*obj.position, str(obj.id), fontsize=6, ha="center", va="center", zorder=5)
 
 
 def _draw_map(ax, topo) -> None:
@@ -77,7 +46,7 @@ def plot_trajectory(
         )
     b = scene.bounds
     fig, ax = plt.subplots(figsize=(max(6.0, b.width * 0.8), max(4.5, b.height * 0.8)), dpi=120)
-    draw_scene(ax, scene, episode.goal_object)
+    draw_layout(ax, scene, episode.goal_object, labels=False)
     if map_topo is not None:
         _draw_map(ax, map_topo)
     route = np.asarray(episode.teach_route)

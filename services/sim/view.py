@@ -23,57 +23,48 @@ TASK_COLOURS = {
 }
 
 
-def draw_scene(
-    scene: Scene, episodes: Sequence[object] = (), path: str | Path = "scene.png"
-) -> Path:
-    """Write the PNG; `episodes` are services.sim.episodes.Episode (duck typed to avoid a cycle)."""
-    b = scene.bounds
-    fig, ax = plt.subplots(figsize=(max(6.0, b.width * 0.7), max(4.0, b.height * 0.7)), dpi=110)
+def draw_layout(ax, scene: Scene, goal_object: int | None = None, labels: bool = True) -> None:
+    """Rooms, walls, doors and objects with their ids onto `ax` (the goal object outlined in
+    red); `labels` adds room names and object categories. Callers add layers on top."""
     for room in scene.rooms:
         r = room.bounds
-        ax.add_patch(
-            mpatches.Rectangle(
-                (r.xmin, r.ymin),
-                r.width,
-                r.height,
-                color="0.96" if room.name == "corridor" else "0.9",
-                zorder=0,
-            )
-        )
-        ax.text(r.xmin + 0.15, r.ymax - 0.3, room.name, fontsize=7, color="0.5")
-    for wall in scene.walls:
-        ax.add_patch(
-            mpatches.Rectangle(
-                (wall.xmin, wall.ymin), wall.width, wall.height, color="black", zorder=2
-            )
-        )
+        shade = "0.96" if room.name == "corridor" else "0.9"
+        ax.add_patch(mpatches.Rectangle((r.xmin, r.ymin), r.width, r.height, color=shade, zorder=0))
+        if labels:
+            ax.text(r.xmin + 0.15, r.ymax - 0.3, room.name, fontsize=7, color="0.5")
+    for w in scene.walls:
+        ax.add_patch(mpatches.Rectangle((w.xmin, w.ymin), w.width, w.height, color="0.1", zorder=2))
     for door in scene.doors:
         x, y = door.center
         dx, dy = (door.width / 2, 0.0) if door.axis == "x" else (0.0, door.width / 2)
         ax.plot([x - dx, x + dx], [y - dy, y + dy], color="saddlebrown", lw=3, zorder=3)
     for obj in scene.objects:
-        fp = obj.footprint()
+        fp, goal = obj.footprint(), obj.id == goal_object
         ax.add_patch(
             mpatches.Rectangle(
                 (fp.xmin, fp.ymin),
                 fp.width,
                 fp.height,
                 fc=obj.geoms[0].rgba[:3],
-                ec="0.2",
-                lw=0.5,
+                ec="red" if goal else "0.3",
+                lw=2.5 if goal else 0.5,
+                alpha=0.8,
                 zorder=4,
             )
         )
-        ax.text(*obj.position, f"{obj.id}", fontsize=6, ha="center", va="center", zorder=5)
-        ax.text(
-            obj.position[0],
-            obj.position[1] - 0.18,
-            obj.category,
-            fontsize=4,
-            ha="center",
-            va="center",
-            zorder=5,
-        )
+        ax.text(*obj.position, str(obj.id), fontsize=6, ha="center", va="center", zorder=5)
+        if labels:
+            x, y = obj.position
+            ax.text(x, y - 0.18, obj.category, fontsize=4, ha="center", va="center", zorder=5)
+
+
+def draw_scene(
+    scene: Scene, episodes: Sequence[object] = (), path: str | Path = "scene.png"
+) -> Path:
+    """Write the PNG; `episodes` are services.sim.episodes.Episode (duck typed to avoid a cycle)."""
+    b = scene.bounds
+    fig, ax = plt.subplots(figsize=(max(6.0, b.width * 0.7), max(4.0, b.height * 0.7)), dpi=110)
+    draw_layout(ax, scene)
     for ep in episodes:
         col = TASK_COLOURS.get(ep.task, "k")
         route = ep.teach_route
