@@ -1,6 +1,7 @@
 """The controller as a real process over Zenoh: guidance in -> waypoints out; switching the
-intent source changes the intent used on the very next frame; a stale operator intent falls
-back to the planner's visibly (message and stats)."""
+intent source changes the intent used within a frame or two (Zenoh does not order messages
+across keys); a stale operator intent falls back to the planner's visibly (message and
+stats)."""
 
 from __future__ import annotations
 
@@ -93,8 +94,16 @@ def test_guidance_in_waypoints_out_select_and_stale_fallback(cluster, tmp_path):
         assert _answer(bus, chan, 2).intent_source == "planner"
 
         bus.publish(keys.INTENT_SELECT, IntentSelect(robot_id=bus.robot_id, source="operator"))
-        w = _answer(bus, chan, 3)  # the very next frame after the switch
+        # Zenoh orders messages per key, not across keys, and subscriber callbacks of two keys
+        # may run on different threads: the frame right after the switch may still overtake
+        # it (seen once in CI on a loaded machine). The switch must land within 3 frames.
+        for seq in (3, 4, 5):
+            w = _answer(bus, chan, seq)
+            if w.intent_source == "operator":
+                break
         assert (w.intent_source, w.fallback) == ("operator", False), ctrl.log()
+        w = _answer(bus, chan, 6)
+        assert (w.intent_source, w.fallback) == ("operator", False)  # and it stays
         np.testing.assert_allclose(w.intent, (-1.0, 0.0), atol=1e-9)
         assert not np.allclose(w.waypoints, first.waypoints)
 
