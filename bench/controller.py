@@ -16,9 +16,9 @@ import numpy as np
 import torch
 
 from services.controller.costmap import build_costmap
-from services.controller.dataset import TensorData
 from services.controller.model import ModelConfig, WaypointNet, load_checkpoint
-from services.controller.synthetic import make_synthetic
+from training.dataset import TensorData
+from training.synthetic import make_synthetic
 
 
 def percentiles(ts: list[float]) -> tuple[float, float]:

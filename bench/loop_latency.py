@@ -19,15 +19,16 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from services.evaluation import methods  # noqa: E402
-from services.evaluation.episode import frame_of  # noqa: E402
-from services.evaluation.stack import build_stack, map_for  # noqa: E402
+from evaluation import methods  # noqa: E402
+from evaluation.session import StackSession  # noqa: E402
+from evaluation.stack import StackOptions, build_stack, map_for, service_configs  # noqa: E402
+from services.sim.config import SimServiceConfig  # noqa: E402
 from services.sim.episodes import make_episodes  # noqa: E402
 from services.sim.geodesic import Geodesic  # noqa: E402
+from services.sim.logic import SimLogic  # noqa: E402
 from services.sim.scene import generate_scene  # noqa: E402
 from services.sim.world import Simulator  # noqa: E402
 from shared import codec, keys  # noqa: E402
-from shared.launcher import Launcher  # noqa: E402
 from shared.messages import ServiceStats, SimReset, VelocityCommand  # noqa: E402
 
 
@@ -35,76 +36,55 @@ def pct(a, q):
     return float(np.percentile(a, q))
 
 
-def in_process(method, map_path, ep, sim, n: int) -> np.ndarray:
-    """Frame ready -> command out, the four stages called in one process (the robot drives)."""
+def in_process(method, map_path, ep, sim, geo, n: int) -> np.ndarray:
+    """Frame ready -> command out, the four stages called in one process (the robot drives,
+    stepped by the sim service's own logic at the demo's 10 Hz)."""
     stack = build_stack(method, map_path, ep.goal_object)
-    sim.reset(ep.start_pose)
-    out = []
-    for step in range(n):
-        frame = frame_of(sim, step, ep.episode_id, rgb=True)
+    world = SimLogic(
+        SimServiceConfig(mode="lockstep", step_dt=0.1, max_steps=n + 1, max_age_s=0.0),
+        world=(sim, geo),
+    )
+    world.begin(ep)
+    out, lat = world.observe(time.time()), []
+    for _ in range(n):
+        frame = next(m for k, m in out if k == keys.FRAME)
         t0 = time.perf_counter()
         res = stack.publish(keys.FRAME, frame)
-        out.append(time.perf_counter() - t0)
+        lat.append(time.perf_counter() - t0)
         cmd = next((m for k, m in res if isinstance(m, VelocityCommand)), None)
-        sim.step(cmd.v if cmd else 0.0, cmd.w if cmd else 0.0, dt=0.1)
-    return np.array(out[5:]) * 1e3
+        if cmd is None:
+            cmd = VelocityCommand(**frame.header(), v=0.0, w=0.0, stopped=True)
+        out = world.handle(keys.CMD, cmd, time.time())
+        if not out:
+            break
+    return np.array(lat[5:]) * 1e3
 
 
 def distributed(method, map_path, ep, seconds: float, offset: float) -> dict:
-    from shared.bus import Bus, BusSettings
-    from tests.procs import free_port
-
-    port = free_port()
-    env = {
-        "IR_PERCEPTION_MAP_PATH": str(map_path),
-        "IR_PLANNER_MAP_PATH": str(map_path),
-        "IR_PLANNER_GOAL_OBJECT": str(ep.goal_object),
-        "IR_CONTROLLER_METHOD": method.controller,
-        "IR_SAFETY_REFINE": str(method.refine).lower(),
-        "IR_SIM_MODE": "realtime",
-        "IR_SIM_CAMERA_HZ": "10",
-        "IR_SIM_MAX_STEPS": "100000",
-        "IR_SIM_SCENE_SEED": str(ep.scene_seed),
-    }
-    if method.weights_path:
-        env["IR_CONTROLLER_WEIGHTS"] = str(method.weights_path)
-    log = REPO / "runs" / "loop_latency.log"
-    log.parent.mkdir(exist_ok=True)
-    launcher = Launcher(port=port, profiles=("sim",), env=env, log_path=log)
-    launcher.start()
+    cfgs = service_configs(method, map_path, ep.goal_object, StackOptions(), lockstep=False)
+    cfgs["sim"] = SimServiceConfig(
+        mode="realtime", camera_hz=10.0, max_steps=100000, scene_seed=ep.scene_seed
+    )
     stats: dict[str, ServiceStats] = {}
     lat: list[float] = []
-    try:
-        with Bus(BusSettings(connect=[f"tcp/127.0.0.1:{port}"], connect_timeout_ms=20000)) as bus:
 
-            def on_stats(_k, p):
-                s = codec.decode(p, ServiceStats)
-                stats[s.service] = s
+    def on_stats(_k, p):
+        s = codec.decode(p, ServiceStats)
+        stats[s.service] = s
 
-            def on_cmd(_k, p):  # the same measure taken by this client, as a cross-check
-                c = codec.decode(p, VelocityCommand)
-                if not c.stopped:
-                    lat.append((time.time() - c.stamp) * 1e3)
+    def on_cmd(_k, p):  # the same measure taken by this client, as a cross-check
+        c = codec.decode(p, VelocityCommand)
+        if not c.stopped:
+            lat.append((time.time() - c.stamp) * 1e3)
 
-            subs = [bus.subscribe(keys.STATS_ALL, on_stats), bus.subscribe(keys.CMD, on_cmd)]
-            deadline = time.monotonic() + 120
-            want = {"perception", "planner", "controller", "safety", "sim"}
-            while {s.split("/", 1)[1] for s in bus.alive(keys.HEALTH_ALL)} < want:
-                if time.monotonic() > deadline:
-                    raise SystemExit(f"services not up; see {log}")
-                time.sleep(0.2)
-            bus.publish(
-                keys.SIM_RESET,
-                SimReset(scene_seed=ep.scene_seed, task="imitate", heading_offset_deg=offset),
-            )
-            time.sleep(3)  # warm-up: first inferences, caches
-            lat.clear()
-            time.sleep(seconds)
-            sim_stats = stats.get("sim")
-            for s in subs:
-                s.undeclare()
-    finally:
-        launcher.stop()
+    with StackSession(cfgs, REPO / "runs" / "loop_latency.log") as session:
+        session.subscribe(keys.STATS_ALL, on_stats)
+        session.subscribe(keys.CMD, on_cmd)
+        session.reset(SimReset(scene_seed=ep.scene_seed, task="imitate", heading_offset_deg=offset))
+        time.sleep(3)  # warm-up: first inferences, caches
+        lat.clear()
+        time.sleep(seconds)
+        sim_stats = stats.get("sim")
     extra = sim_stats.extra if sim_stats else {}
     return {
         "sim_p50": extra.get("loop_latency_ms_p50"),
@@ -127,7 +107,7 @@ def main() -> None:
     ep = make_episodes(a.seed, "imitate", 1, geodesic=geo)[0]
     map_path = map_for(ep, sim, REPO / "runs" / "maps")
     d = distributed(method, map_path, ep, a.seconds, a.offset)
-    ip = in_process(method, map_path, ep, sim, int(a.seconds * 10))
+    ip = in_process(method, map_path, ep, sim, geo, int(a.seconds * 10))
     c = d["client"]
     print(f"method={a.method} seed={a.seed} camera 10 Hz, {a.seconds:.0f} s, {len(c)} commands")
     print(f"{'path':<34} {'p50 ms':>8} {'p99 ms':>8}")

@@ -22,11 +22,11 @@ from services.planner.config import PlannerConfig
 from services.planner.graph import adjacency, plan_on
 from services.planner.guidance import frame_guidance
 from services.planner.logic import PlannerLogic
-from services.planner.mapfile import save_map
 from services.planner.synthetic import corridor_traversal
-from services.planner.topomap import PackedMasks, TopoMap
 from shared import keys
+from shared.mapfile import save_map
 from shared.messages import PerceptionObjects
+from shared.topomap import PackedMasks, TopoMap
 
 
 def synthetic_map(n_nodes: int, per_image: int = 12, seed: int = 0) -> TopoMap:

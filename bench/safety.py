@@ -15,10 +15,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from services.safety.arc_check import limit_speed  # noqa: E402
-from services.safety.bev import BevBuilder  # noqa: E402
 from services.safety.memory import ObstacleMemory  # noqa: E402
 from services.safety.refine import refine_waypoint  # noqa: E402
 from services.safety.synthetic import Box, default_intrinsics, render_depth  # noqa: E402
+from shared.bev import BevBuilder  # noqa: E402
 
 
 def main() -> None:

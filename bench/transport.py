@@ -21,7 +21,7 @@ machine noise hits all of them alike:
 
 Both clients copy the answer into ``bytes`` with the same helper; only the runtime client
 encodes and decodes (that is what is being measured). Sizes are the encoded frame sizes.
-Target (issue 2): runtime p50 <= 1.5x raw at 100 KB and 1 MB.
+Target: runtime p50 <= 1.5x raw at 100 KB and 1 MB.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ sys.path.insert(0, str(REPO))
 from shared import codec, keys  # noqa: E402
 from shared.bus import Bus, BusSettings, payload_bytes  # noqa: E402
 from shared.messages import CameraFrame, IntentSelect  # noqa: E402
-from shared.service import ServiceConfig, run_service  # noqa: E402
+from shared.service import Logic, ServiceConfig, run_service  # noqa: E402
 
 SIZES = {"1KB": (8, 16), "100KB": (80, 160), "1MB": (256, 512)}  # 8 bytes per pixel
 PATHS = ("raw-fwd", "raw-bytes", "runtime")
@@ -61,8 +61,9 @@ def frame(shape: tuple[int, int], robot_id: str) -> CameraFrame:
     )
 
 
-class EchoLogic:
+class EchoLogic(Logic):
     inputs = {"bench/ping": (CameraFrame, "fifo")}
+    outputs = {"bench/pong": CameraFrame}
 
     def handle(self, key, msg, now):
         return [("bench/pong", msg)]
@@ -249,7 +250,7 @@ def main() -> None:
         serve(a.serve, a.endpoint, a.robot)
         return
 
-    from tests.procs import Cluster, wait_until
+    from shared.procs import Cluster, wait_until
 
     c = Cluster(a.robot)
     c.start_router()

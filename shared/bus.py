@@ -149,6 +149,7 @@ class Bus:
                 self.key(suffix), congestion_control=zenoh.CongestionControl.BLOCK
             )
             self._publishers[suffix] = pub
+        msg.robot_id = self.robot_id
         msg.sent = time.time()
         payload = codec.encode(msg)
         pub.put(self._shm.wrap(payload))

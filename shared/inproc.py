@@ -6,11 +6,10 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from typing import Any
 
 from shared import codec
 from shared.messages import Message
-from shared.service import ServiceConfig, ServiceCore
+from shared.service import Logic, ServiceConfig, ServiceCore
 
 
 class InProcess:
@@ -19,9 +18,10 @@ class InProcess:
     `wire=True` each delivery goes through the codec as it would on the bus."""
 
     def __init__(
-        self, logics: dict[str, Any], cfg: ServiceConfig | None = None, wire: bool = False
+        self, logics: dict[str, Logic], cfg: ServiceConfig | None = None, wire: bool = False
     ) -> None:
         cfg = cfg or ServiceConfig(max_age_s=0)
+        self.robot_id = cfg.bus.robot_id
         self.cores = {name: ServiceCore(name, cfg, logic) for name, logic in logics.items()}
         self.wire = wire
         self.log: list[tuple[str, Message]] = []  # everything published, in order
@@ -34,6 +34,7 @@ class InProcess:
         out: list[tuple[str, Message]] = []
         while queue:
             k, m = queue.popleft()
+            m.robot_id = self.robot_id  # as Bus.publish does
             m.sent = now
             if self.wire:
                 m = codec.decode(codec.encode(m))
@@ -52,7 +53,7 @@ class InProcess:
         now = time.time() if now is None else now
         out = []
         for core in self.cores.values():
-            if getattr(core.logic, "tick_hz", None):
+            if core.logic.tick_hz:
                 for k, m in core.on_tick(now):
                     out += self.publish(k, m, now)
         return out

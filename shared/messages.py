@@ -56,7 +56,7 @@ class Message(BaseModel):
     schema_name: ClassVar[str] = ""
 
     schema_version: int = SCHEMA_VERSION
-    robot_id: str = "robot0"
+    robot_id: str = ""  # injected by the runtime on publish (Bus.publish, InProcess.publish)
     seq: int = 0
     stamp: float = Field(default_factory=time.time)
     sent: float = 0.0

@@ -7,6 +7,7 @@ in-process benchmark runs the very same code path."""
 
 from __future__ import annotations
 
+import json
 import logging
 import signal
 import threading
@@ -14,7 +15,7 @@ import time
 from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from pydantic import Field
@@ -48,10 +49,31 @@ class Reject(Exception):
         self.detail = detail
 
 
-class Logic(Protocol):
-    inputs: dict[str, tuple[type[Message], str]]
+Inputs = dict[str, tuple[type[Message], str]]  # key suffix -> (message class, "latest"|"fifo")
+Outputs = dict[str, type[Message]]  # key suffix -> message class
 
-    def handle(self, key: str, msg: Message, now: float) -> Out: ...
+
+class Logic:
+    """What a service's pure logic provides to the runtime. Subclasses set `inputs` and
+    `outputs` (the declared dataflow: `intentreact graph` checks that every input has a
+    producer) and implement `handle`; the other hooks default to doing nothing."""
+
+    inputs: Inputs = {}
+    outputs: Outputs = {}
+    tick_hz: float | None = None  # call `tick` this often (None: never)
+    watch: tuple[str, ...] = ()  # services whose liveliness `on_health` hears about
+
+    def handle(self, key: str, msg: Message, now: float) -> Out:
+        raise NotImplementedError(f"{type(self).__name__} declares inputs but no handle()")
+
+    def tick(self, now: float) -> Out:
+        return []
+
+    def on_health(self, service: str, alive: bool, now: float) -> Out:
+        return []
+
+    def stats_extra(self) -> dict:
+        return {}
 
 
 @dataclass
@@ -65,7 +87,7 @@ class Counters:
 class ServiceCore:
     """Decode → check → logic, with counting and once-per-kind logging. No Zenoh here."""
 
-    def __init__(self, name: str, cfg: ServiceConfig, logic: Any) -> None:
+    def __init__(self, name: str, cfg: ServiceConfig, logic: Logic) -> None:
         self.name = name
         self.cfg = cfg
         self.logic = logic
@@ -134,7 +156,7 @@ class ServiceCore:
 
     def stats(self, now: float) -> ServiceStats:
         lat = np.array(self.counters.latencies_ms) if self.counters.latencies_ms else np.zeros(1)
-        extra = self.logic.stats_extra() if hasattr(self.logic, "stats_extra") else {}
+        extra = self.logic.stats_extra()
         return ServiceStats(
             robot_id=self.cfg.bus.robot_id,
             stamp=now,
@@ -229,7 +251,7 @@ def setup_logging(level: str) -> None:
 
 
 def run_service(
-    name: str, cfg: ServiceConfig, logic: Any, stop: threading.Event | None = None
+    name: str, cfg: ServiceConfig, logic: Logic, stop: threading.Event | None = None
 ) -> None:
     """Run `logic` on the bus until SIGINT/SIGTERM (or `stop`), then close the session."""
     setup_logging(cfg.log_level)
@@ -253,7 +275,7 @@ def run_service(
         handles.append(bus.token(keys.health(name)))
         for key, (_cls, policy) in logic.inputs.items():
             handles.append(bus.subscribe(key, lambda k, p, pol=policy: inbox.put(k, p, pol)))
-        for service in getattr(logic, "watch", []):
+        for service in logic.watch:
             handles.append(
                 bus.watch(
                     keys.health(service),
@@ -263,7 +285,7 @@ def run_service(
                 )
             )
         log.info("service=%s robot=%s up inputs=%s", name, cfg.bus.robot_id, sorted(logic.inputs))
-        tick_hz = getattr(logic, "tick_hz", None)
+        tick_hz = logic.tick_hz
         for ev in events(inbox, stop, tick_hz, cfg.stats_period_s):
             now = time.time()
             if ev.kind == "input":
@@ -291,3 +313,27 @@ def run_service(
             core.counters.published,
             core.counters.rejected,
         )
+
+
+def config_env(cfg: ServiceConfig) -> dict[str, str]:
+    """Environment variables that make a fresh `type(cfg)()` read back `cfg`: one per field
+    that differs from its default (the bus part excluded: launchers set IR_* themselves).
+    Floats are written with repr, so they read back bit for bit."""
+    prefix = cfg.model_config.get("env_prefix", "")
+    env: dict[str, str] = {}
+    for name, info in type(cfg).model_fields.items():
+        if name == "bus":
+            continue
+        value = getattr(cfg, name)
+        if value == info.get_default(call_default_factory=True):
+            continue
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, (list, tuple, dict)):
+            text = json.dumps(value)
+        elif value is None:
+            raise ValueError(f"{type(cfg).__name__}.{name}: None differs from its default")
+        else:
+            text = repr(value) if isinstance(value, float) else str(value)
+        env[f"{prefix}{name}".upper()] = text
+    return env

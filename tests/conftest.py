@@ -6,7 +6,7 @@ import uuid
 
 import pytest
 
-from tests.procs import Cluster
+from shared.procs import Cluster
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)

@@ -1,7 +1,7 @@
 """Object-centric costmap: per-instance topological distances painted through instance masks.
 
 Distances are min-max normalised per image, encoded with a fixed 8-channel sine/cosine
-encoding and summed over the masks covering each pixel (DESIGN.md §3). Outliers
+encoding and summed over the masks covering each pixel. Outliers
 (unmatched or unreachable instances) get the encoding of a fixed value outside [0, 1].
 """
 
@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 
 N_CHANNELS = 8
-COSTMAP_SHAPE = (60, 80)  # rows x cols: the 240x320 camera image subsampled by 4
 # Normalised value given to outliers: outside the [0, 1] range of valid distances so the
 # lowest-frequency pair (monotonic over [0, 1]) separates it from every valid distance.
 OUTLIER_NORM = 1.5

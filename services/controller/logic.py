@@ -14,13 +14,16 @@ from services.controller.intents import IntentSelector
 from services.controller.methods import REGISTRY, Method, NetworkMethod
 from services.controller.model import WaypointNet
 from shared import keys
+from shared.conventions import COSTMAP_SHAPE
 from shared.messages import CameraFrame, Guidance, Intent, IntentSelect, Message, Waypoints
-from shared.service import Reject
+from shared.service import Logic, Reject
 
 log = logging.getLogger("intentreact.controller")
 
 
-class ControllerLogic:
+class ControllerLogic(Logic):
+    outputs = {keys.WAYPOINTS: Waypoints}
+
     def __init__(self, cfg: ControllerConfig, model: WaypointNet | None = None) -> None:
         self.cfg = cfg
         torch.set_num_threads(cfg.threads)
@@ -64,8 +67,10 @@ class ControllerLogic:
         return [(keys.WAYPOINTS, self.waypoints(msg, now))]
 
     def waypoints(self, g: Guidance, now: float) -> Waypoints:
-        if g.instances.shape != (60, 80):
-            raise Reject("shape", f"guidance instances {g.instances.shape}, expected (60, 80)")
+        if g.instances.shape != COSTMAP_SHAPE:
+            raise Reject(
+                "shape", f"guidance instances {g.instances.shape}, expected {COSTMAP_SHAPE}"
+            )
         if self.method.uses_intent:
             planner_vec = (float(g.intent[0]), float(g.intent[1])) if g.intent_valid else None
             r = self.selector.resolve(now, g.pose[2], planner_vec)

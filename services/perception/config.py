@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import Field
 from pydantic_settings import SettingsConfigDict
 
+from shared.conventions import STRUCTURE_IDS
 from shared.service import ServiceConfig
 
 
@@ -17,6 +18,4 @@ class PerceptionConfig(ServiceConfig):
     localize: Literal["pose", "shared"] = "pose"  # GT-nearest pose, or most shared instances
     heading_weight: float = Field(0.5, ge=0)  # metres per radian in the pose distance
     match_window: int = Field(10, ge=0)  # map images either side of the localised one
-    costmap_rows: int = Field(60, gt=0)
-    costmap_cols: int = Field(80, gt=0)
-    structure_ids: list[int] = list(range(10))
+    structure_ids: list[int] = list(STRUCTURE_IDS)  # never objects: culled like the map does

@@ -7,13 +7,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from services.planner.topomap import TopoMap
+from shared.geometry import wrap_angle
+from shared.topomap import TopoMap
 
 
 def pose_cost(image_poses: np.ndarray, pose: Sequence[float], heading_weight: float) -> np.ndarray:
     """Per map image: planar distance (m) + heading_weight (m/rad) * |yaw difference|."""
     d = np.hypot(image_poses[:, 0] - pose[0], image_poses[:, 1] - pose[1])
-    dyaw = np.abs((image_poses[:, 2] - pose[2] + np.pi) % (2 * np.pi) - np.pi)
+    dyaw = np.abs(wrap_angle(image_poses[:, 2] - pose[2]))
     return d + heading_weight * dyaw
 
 

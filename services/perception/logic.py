@@ -13,15 +13,19 @@ import numpy as np
 from services.perception.config import PerceptionConfig
 from services.perception.localize import most_shared_image, nearest_image
 from services.perception.matching import GtMatcher, downsample_nearest
-from services.planner.mapfile import load_map
-from services.planner.topomap import MapError, TopoMap
 from shared import keys
+from shared.conventions import COSTMAP_SHAPE
+from shared.mapfile import load_map
 from shared.messages import CameraFrame, Goal, Message, PerceptionObjects
+from shared.service import Logic
+from shared.topomap import MapError, TopoMap
 
 log = logging.getLogger("intentreact.perception")
 
 
-class PerceptionLogic:
+class PerceptionLogic(Logic):
+    outputs = {keys.OBJECTS: PerceptionObjects}
+
     def __init__(self, cfg: PerceptionConfig) -> None:
         self.cfg = cfg
         self.inputs = {keys.FRAME: (CameraFrame, "latest"), keys.GOAL: (Goal, "fifo")}
@@ -62,7 +66,7 @@ class PerceptionLogic:
         return [(keys.OBJECTS, self.objects(msg))]
 
     def objects(self, frame: CameraFrame) -> PerceptionObjects:
-        small = downsample_nearest(frame.instances, (self.cfg.costmap_rows, self.cfg.costmap_cols))
+        small = downsample_nearest(frame.instances, COSTMAP_SHAPE)
         ids = np.unique(small)
         ids = [int(i) for i in ids[~np.isin(ids, self._skip)]]
         loc = -1

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from services.planner.topomap import TopoMap
+from shared.topomap import TopoMap
 
 
 def downsample_nearest(img: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Build a TopoMap from a teach traversal (paper §III-A, DESIGN.md §3).
+"""Build a TopoMap from a teach traversal (paper §III-A).
 
 Node 3D point: the mask's pixel centroid (u, v) back-projected with the *median* valid depth
 over the mask, not the depth at the centroid pixel — the centroid of a concave or thin object
@@ -15,9 +15,9 @@ from typing import Protocol
 import numpy as np
 from scipy.spatial import Delaunay, QhullError
 
-from services.planner.topomap import BUILDER_VERSION, MapError, PackedMasks, TopoMap
+from shared.conventions import STRUCTURE_IDS
+from shared.topomap import BUILDER_VERSION, MapError, PackedMasks, TopoMap
 
-DEFAULT_STRUCTURE_IDS = tuple(range(10))  # nothing, floor, wall, ceiling, door frame, reserved
 DEFAULT_MIN_MASK_PIXELS = 20
 
 
@@ -140,7 +140,7 @@ def bridge_edges(
 def build_map(
     traversal: TraversalLike,
     associate: Association = gt_association,
-    structure_ids: Iterable[int] = DEFAULT_STRUCTURE_IDS,
+    structure_ids: Iterable[int] = STRUCTURE_IDS,
     min_mask_pixels: int = DEFAULT_MIN_MASK_PIXELS,
     source: str = "",
 ) -> TopoMap:

@@ -1,6 +1,5 @@
-"""CLI of the planner area: `map_app` (map build / show) and `intent_app` (intent use / set /
-say). Register both in shared/cli.py SUBAPPS as ("map", ..., "map_app") and ("intent", ...,
-"intent_app")."""
+"""CLI of the planner area: `map_app` (map build) and `intent_app` (intent use / set / say),
+mounted by intentreact/cli.py."""
 
 from __future__ import annotations
 
@@ -15,6 +14,13 @@ map_app = typer.Typer(
 intent_app = typer.Typer(
     help="Intent sources: select one, set the operator's, speak a route.", no_args_is_help=True
 )
+
+
+@map_app.callback()
+def _map_group() -> None:
+    """Object topological maps (a group even while `build` is its only command here)."""
+
+
 app = map_app  # the conventional name (docs/architecture.md); intent_app is the second one
 
 ConnectOpt = typer.Option("tcp/127.0.0.1:7447", help="router endpoint")
@@ -23,21 +29,16 @@ RobotOpt = typer.Option("robot0", help="robot id (key prefix)")
 
 @map_app.command("build")
 def map_build(
-    traversal: Path = typer.Argument(..., help="teach traversal .npz (services/sim/traversal.py)"),
+    traversal: Path = typer.Argument(..., help="teach traversal .npz (shared/traversal.py)"),
     output: Path = typer.Option(..., "-o", "--output", help="map file to write"),
     min_mask_pixels: int = typer.Option(20, help="drop instances smaller than this"),
 ) -> None:
     """Build the object topological map of a teach run (GT association)."""
     from services.planner.builder import build_map
-    from services.planner.mapfile import save_map
-    from services.planner.topomap import MapError
+    from shared.mapfile import save_map
+    from shared.topomap import MapError
+    from shared.traversal import TraversalError, load_traversal
 
-    try:
-        from services.sim.traversal import TraversalError, load_traversal
-    except ImportError as e:
-        raise SystemExit(
-            f"cannot read {traversal}: services.sim.traversal is not available ({e})"
-        ) from e
     try:
         tr = load_traversal(traversal)
         t0 = time.perf_counter()
@@ -52,24 +53,6 @@ def map_build(
         f"{topo.num_images} images, {len(set(topo.node_instance.tolist()))} objects, "
         f"built in {dt * 1e3:.0f} ms ({dt * 1e3 / max(topo.num_images, 1):.2f} ms/frame)"
     )
-
-
-@map_app.command("show")
-def map_show(
-    map_path: Path = typer.Argument(..., help="map file"),
-    output: Path = typer.Option(Path("map.png"), "-o", "--output", help="PNG to write"),
-    scene: bool = typer.Option(True, help="draw the scene walls (rebuilt from the map's seed)"),
-) -> None:
-    """Draw the graph over a top-down view."""
-    from services.planner.mapfile import load_map
-    from services.planner.mapview import draw_map
-    from services.planner.topomap import MapError
-
-    try:
-        topo = load_map(map_path)
-    except MapError as e:
-        raise SystemExit(str(e)) from e
-    typer.echo(f"wrote {draw_map(topo, output, with_scene=scene)}")
 
 
 def _bus(connect: str, robot_id: str):
@@ -135,10 +118,10 @@ def intent_say(
 ) -> None:
     """Speak a route: publishes operator intents step by step (selects `operator`). The pose
     comes from perception/objects; see services/planner/say.py for the grammar."""
-    from services.planner.angles import unit
     from services.planner.intents import select
     from services.planner.say import SayError, SayRunner, parse
     from shared import keys
+    from shared.geometry import unit
     from shared.messages import Intent, PerceptionObjects
 
     try:

@@ -14,7 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from services.planner.topomap import MapError, TopoMap
+from shared.topomap import MapError, TopoMap
 
 NO_NODE = -1
 

@@ -9,9 +9,9 @@ from typing import Literal
 
 import numpy as np
 
-from services.planner.angles import bearing, wrap
 from services.planner.graph import NO_NODE, Plan
-from services.planner.topomap import TopoMap
+from shared.geometry import bearing, wrap_angle
+from shared.topomap import TopoMap
 
 SubgoalFrom = Literal["matched", "localized", "none"]
 
@@ -64,7 +64,7 @@ def frame_guidance(
 ) -> FrameGuidance:
     """Guidance for one frame. When no matched node reaches the goal (the Opposite task: the
     camera sees nothing the teach run saw), n_sub comes from the nodes of the localised map
-    images instead (DESIGN.md §3; the nearest images with nodes when those have none),
+    images instead (the nearest images with nodes when those have none),
     reported as subgoal_from="localized"."""
     distances: list[float] = []
     for nodes in matched_nodes:
@@ -83,7 +83,7 @@ def frame_guidance(
     # At a goal node there is no strictly closer node: point at the goal node itself.
     target = nxt if nxt != NO_NODE else sub
     x, y = topo.node_point[target, :2]
-    angle = wrap(bearing(pose, float(x), float(y)) + bias)
+    angle = wrap_angle(bearing(pose, float(x), float(y)) + bias)
     return FrameGuidance(distances, sub, nxt, angle, True, source, float(plan.distance[sub]))
 
 

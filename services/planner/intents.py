@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 
-from services.planner.angles import unit, world_to_robot
 from shared import keys
+from shared.geometry import heading_world_to_robot, unit
 from shared.messages import Intent, IntentSelect
 
 FRAMES = ("robot", "world")
@@ -42,7 +42,7 @@ def operator_intent(
 
 def robot_angle(intent: Intent, pose: tuple[float, float, float]) -> float:
     """The intent as an angle in the robot frame at `pose` (world headings converted)."""
-    return world_to_robot(intent.angle, pose) if intent.frame == "world" else intent.angle
+    return heading_world_to_robot(intent.angle, pose) if intent.frame == "world" else intent.angle
 
 
 def is_live(intent: Intent, now: float) -> bool:

@@ -16,19 +16,22 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from services.planner.angles import unit
 from services.planner.config import PlannerConfig
 from services.planner.graph import Plan, adjacency, plan_to_object
 from services.planner.guidance import frame_guidance, goal_direction, max_finite
-from services.planner.mapfile import load_map
-from services.planner.topomap import MapError, TopoMap
 from shared import keys
+from shared.geometry import unit
+from shared.mapfile import load_map
 from shared.messages import Goal, Guidance, Intent, Message, PerceptionObjects
+from shared.service import Logic
+from shared.topomap import MapError, TopoMap
 
 log = logging.getLogger("intentreact.planner")
 
 
-class PlannerLogic:
+class PlannerLogic(Logic):
+    outputs = {keys.GUIDANCE: Guidance, keys.intent("planner"): Intent, keys.intent("goal"): Intent}
+
     def __init__(self, cfg: PlannerConfig) -> None:
         self.cfg = cfg
         self.inputs = {keys.OBJECTS: (PerceptionObjects, "latest"), keys.GOAL: (Goal, "fifo")}

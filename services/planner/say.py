@@ -32,7 +32,7 @@ import math
 import re
 from dataclasses import dataclass
 
-from services.planner.angles import wrap
+from shared.geometry import wrap_angle
 
 
 class SayError(ValueError):
@@ -136,7 +136,7 @@ class SayRunner:
         if step.metres is not None:
             return math.hypot(pose[0] - p0[0], pose[1] - p0[1]) >= step.metres
         if step.turn:
-            return abs(wrap(self._target - pose[2])) <= self.turn_tol
+            return abs(wrap_angle(self._target - pose[2])) <= self.turn_tol
         return now - t0 >= self.straight_s
 
     def update(self, now: float, pose: tuple[float, float, float]) -> float | None:
@@ -144,14 +144,14 @@ class SayRunner:
             step = self.steps[self.index]
             if self._start is None:
                 self._start = (now, pose)
-                self._target = wrap(pose[2] + step.angle)
+                self._target = wrap_angle(pose[2] + step.angle)
             if self._hold_until is not None:
                 if now < self._hold_until:
-                    return wrap(self._target - pose[2])
+                    return wrap_angle(self._target - pose[2])
                 self.index += 1
                 break
             if not self._finished(step, now, pose):
-                return wrap(self._target - pose[2])
+                return wrap_angle(self._target - pose[2])
             if self.index == len(self.steps) - 1:
                 self._hold_until = now + self.hold_s
                 continue

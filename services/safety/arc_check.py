@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.safety.bev import Bev
 from services.safety.refine import free_prefix
+from shared.bev import Bev
 
 SCALES = np.array([1.0, 0.8, 0.6, 0.4, 0.25, 0.1])
 

@@ -34,7 +34,7 @@ class SafetyConfig(ServiceConfig):
     min_distance: float = Field(0.4, gt=0)  # shorter refined waypoints trigger the side search
     search_deg: float = Field(60.0, ge=0, le=180)
     search_step_deg: float = Field(5.0, gt=0)
-    # control law (DESIGN.md 3): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)
+    # control law (ObjectReact's): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)
     k_v: float = Field(1.0, gt=0)
     k_w: float = Field(1.0, gt=0)
     v_max: float = Field(0.5, gt=0)

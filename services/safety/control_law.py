@@ -1,4 +1,4 @@
-"""Control law of DESIGN.md 3 (ObjectReact): from the executed waypoint (dx, dy) in the
+"""Control law of ObjectReact: from the executed waypoint (dx, dy) in the
 robot frame, w = clip(k_w atan2(dy, dx), +-w_max), v = clip(k_v dx, 0, v_max), with light
 exponential smoothing. Pure: returns exactly what is sent to the base."""
 

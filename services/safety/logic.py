@@ -13,19 +13,21 @@ from collections import Counter
 import numpy as np
 
 from services.safety.arc_check import limit_speed
-from services.safety.bev import Bev, BevBuilder, BevParams, GridSpec
 from services.safety.config import SafetyConfig
 from services.safety.control_law import Limits, control_law
 from services.safety.memory import ObstacleMemory
 from services.safety.refine import RefineParams, refine_waypoint
 from shared import keys
+from shared.bev import Bev, BevBuilder, BevParams, GridSpec
 from shared.messages import CameraFrame, Message, VelocityCommand, Waypoints
+from shared.service import Logic
 
 Out = list[tuple[str, Message]]
 
 
-class SafetyLogic:
-    watch = ["controller"]
+class SafetyLogic(Logic):
+    outputs = {keys.CMD: VelocityCommand}
+    watch = ("controller",)
 
     def __init__(self, cfg: SafetyConfig | None = None) -> None:
         self.cfg = cfg = cfg or SafetyConfig()

@@ -8,18 +8,7 @@ from collections import deque
 
 import numpy as np
 
-
-def robot_to_world(xy: np.ndarray, pose: tuple[float, float, float]) -> np.ndarray:
-    x, y, yaw = pose
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.stack([x + c * xy[:, 0] - s * xy[:, 1], y + s * xy[:, 0] + c * xy[:, 1]], axis=1)
-
-
-def world_to_robot(xy: np.ndarray, pose: tuple[float, float, float]) -> np.ndarray:
-    x, y, yaw = pose
-    c, s = np.cos(yaw), np.sin(yaw)
-    dx, dy = xy[:, 0] - x, xy[:, 1] - y
-    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=1)
+from shared.geometry import points_robot_to_world, points_world_to_robot
 
 
 class ObstacleMemory:
@@ -42,11 +31,11 @@ class ObstacleMemory:
         kept = [p for t, p in self._frames if t <= stamp]
         if not kept:
             return np.zeros((0, 2))
-        return world_to_robot(np.concatenate(kept), pose)
+        return points_world_to_robot(np.concatenate(kept), pose)
 
     def add(self, obstacle_xy: np.ndarray, pose: tuple[float, float, float], stamp: float) -> None:
         """Store this frame's obstacles (robot frame at `pose`)."""
         if self._frames and stamp < self._frames[-1][0]:
             self._frames.clear()  # time went backwards (sim reset): old geometry is void
         if self.horizon_s > 0 and len(obstacle_xy):
-            self._frames.append((stamp, robot_to_world(obstacle_xy, pose)))
+            self._frames.append((stamp, points_robot_to_world(obstacle_xy, pose)))

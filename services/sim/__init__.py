@@ -24,7 +24,7 @@ Public API (import from the named module):
                             -> list[Episode]; raises EpisodeError saying why
     services.sim.traversal: Traversal, render_traversal(sim, route), save_traversal(path, t),
                             load_traversal(path) -> Traversal; TraversalError
-    services.sim.metrics:   success_rate, spl, soft_spl, mean_steps_of_successes, summarize
+    evaluation.metrics:   success_rate, spl, soft_spl, mean_steps_of_successes, summarize
     services.sim.view:      draw_scene(scene, episodes, path) -> Path; draw_layout(ax, scene)
     services.sim.cli:       typer `app`: view --seed N -o PNG, teach, reset
     services.sim.logic:     SimLogic (service logic; modes lockstep / realtime / replay)

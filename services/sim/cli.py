@@ -54,8 +54,9 @@ def teach(
     """Render the episode's teach route at the mapping camera height into a traversal file."""
     from services.sim.geodesic import Geodesic
     from services.sim.scene import generate_scene
-    from services.sim.traversal import render_traversal, save_traversal
+    from services.sim.traversal import render_traversal
     from services.sim.world import Simulator
+    from shared.traversal import save_traversal
 
     if task not in TASKS:
         raise typer.BadParameter(f"task {task!r} unknown; choose one of {TASKS}")

@@ -1,4 +1,4 @@
-"""Benchmark episodes per scene and task (DESIGN.md section 3), from the geodesic expert only.
+"""Benchmark episodes per scene and task, from the geodesic expert only.
 
 Tasks: imitate (follow the mapped route), alt_goal (a goal seen but not visited while mapping),
 shortcut (the mapped route is a >= 1.3x detour), reverse (start at the route's end, goal near its
@@ -7,6 +7,7 @@ start), opposite (imitate with the start heading turned by 0/60/120/150/180 deg,
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import Counter
 from dataclasses import dataclass
@@ -225,3 +226,13 @@ def make_episodes(
             f"scene {seed} task {task}: only {len(episodes)}/{n} episodes after {tries} tries: {why}"
         )
     return episodes
+
+
+def opposite_episode(ep: Episode, heading_offset_deg: float) -> Episode:
+    """The paper's Opposite variant: `ep` with its start heading turned by the offset
+    (degrees, signed); the route, goal and shortest path stay those of `ep`."""
+    pose = np.array(ep.start_pose, dtype=np.float64)
+    pose[2] = math.remainder(pose[2] + math.radians(heading_offset_deg), 2 * math.pi)
+    return dataclasses.replace(
+        ep, task="opposite", start_pose=pose, heading_offset_deg=float(heading_offset_deg)
+    )

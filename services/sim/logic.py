@@ -8,31 +8,34 @@ replay: publishes a recorded traversal file as a mock camera, ignoring commands.
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import time
 from collections import deque
 
 import numpy as np
 
 from services.sim.config import SimServiceConfig
-from services.sim.episodes import Episode, make_episodes
+from services.sim.episodes import Episode, make_episodes, opposite_episode
 from services.sim.geodesic import Geodesic
 from services.sim.scene import generate_scene
 from services.sim.sim_config import SimConfig
-from services.sim.traversal import Traversal, load_traversal
 from services.sim.world import Observation, Simulator
 from shared import keys
 from shared.messages import CameraFrame, Message, SimReset, SimTruth, VelocityCommand
-from shared.service import Reject
+from shared.service import Logic, Reject
+from shared.traversal import Traversal, load_traversal
 
 Out = list[tuple[str, Message]]
 
 
-class SimLogic:
+class SimLogic(Logic):
     inputs = {keys.CMD: (VelocityCommand, "fifo"), keys.SIM_RESET: (SimReset, "fifo")}
+    outputs = {keys.FRAME: CameraFrame, keys.SIM_TRUTH: SimTruth}
 
-    def __init__(self, cfg: SimServiceConfig) -> None:
+    def __init__(
+        self, cfg: SimServiceConfig, world: tuple[Simulator, Geodesic] | None = None
+    ) -> None:
+        """`world`: an already built simulator and geodesic expert of one scene, reused while
+        episodes stay in that scene (the benchmark's workers keep one per scene)."""
         self.cfg = cfg
         self.robot_id = cfg.bus.robot_id
         self.sim_cfg = SimConfig(
@@ -45,6 +48,9 @@ class SimLogic:
         self.tick_hz = cfg.camera_hz if cfg.mode != "lockstep" else 1.0 / cfg.resend_s
         self.seq = 0
         self.sim: Simulator | None = None
+        self._owns_sim = world is None
+        if world is not None:
+            self.sim, self.geo = world
         self.replay: Traversal | None = (
             load_traversal(cfg.replay_path) if cfg.mode == "replay" else None
         )
@@ -53,7 +59,7 @@ class SimLogic:
         self._last_frame: CameraFrame | None = None
         self._last_pub = -np.inf
         self.latency_ms: deque[float] = deque(maxlen=1024)  # camera stamp -> command received
-        if self.replay is None:
+        if self.replay is None and world is None:
             self.load(cfg.scene_seed, cfg.task, cfg.episode_index, cfg.heading_offset_deg)
 
     # -- episode ----------------------------------------------------------------------------
@@ -61,17 +67,20 @@ class SimLogic:
         self, seed: int, task: str, index: int, heading_offset_deg: float | None = None
     ) -> None:
         if self.sim is None or self.sim.scene.seed != seed:
-            if self.sim is not None:
+            if self.sim is not None and self._owns_sim:
                 self.sim.close()
             self.sim = Simulator(generate_scene(seed), self.sim_cfg)
             self.geo = Geodesic(self.sim.scene)
-        self.episode: Episode = make_episodes(seed, task, index + 1, self.geo)[index]
+            self._owns_sim = True
+        episode = make_episodes(seed, task, index + 1, self.geo)[index]
         if heading_offset_deg is not None:
-            pose = np.array(self.episode.start_pose, dtype=np.float64)
-            pose[2] = math.remainder(pose[2] + math.radians(heading_offset_deg), 2 * math.pi)
-            self.episode = dataclasses.replace(
-                self.episode, start_pose=pose, heading_offset_deg=float(heading_offset_deg)
-            )
+            episode = opposite_episode(episode, heading_offset_deg)
+        self.begin(episode)
+
+    def begin(self, episode: Episode) -> None:
+        """Put the robot at the start of `episode` (in the loaded scene); the next observation
+        is its step 0."""
+        self.episode: Episode = episode
         self.initial_distance = self.geo.distance_to_object(
             self.episode.start_pose[:2], self.episode.goal_object
         )
@@ -80,7 +89,8 @@ class SimLogic:
         self.done = False
         self._cmd, self._cmd_time = (0.0, 0.0), -np.inf
 
-    def _observe(self, now: float) -> Out:
+    def observe(self, now: float) -> Out:
+        """Render the current state: the frame and the truth (success, done) of this step."""
         obs: Observation = self.sim.render()
         d = self.geo.distance_to_object(obs.pose[:2], self.episode.goal_object)
         success = d == 0.0
@@ -133,7 +143,7 @@ class SimLogic:
             except (ValueError, RuntimeError) as e:
                 raise Reject("bad_reset", str(e)) from e
             self.seq += 1
-            return self._observe(now)
+            return self.observe(now)
         if self.replay is not None:
             return []
         if not msg.stopped:  # stops are stamped when decided, not by a camera frame
@@ -151,7 +161,7 @@ class SimLogic:
         if msg.seq != self.seq:
             raise Reject("stale_cmd", f"command for frame {msg.seq}, current frame {self.seq}")
         self._advance(msg.v, msg.w, self.cfg.step_dt)
-        return self._observe(now)
+        return self.observe(now)
 
     def tick(self, now: float) -> Out:
         if self.replay is not None:
@@ -163,13 +173,13 @@ class SimLogic:
             if self._last_frame is None or (
                 not self.done and now - self._last_pub >= self.cfg.resend_s
             ):
-                return self._observe(now)
+                return self.observe(now)
             return []
         if self.done:
             return []
         v, w = self._cmd if now - self._cmd_time <= self.cfg.cmd_timeout_s else (0.0, 0.0)
         self._advance(v, w, 1.0 / self.cfg.camera_hz)
-        return self._observe(now)
+        return self.observe(now)
 
     def _replay_frame(self, now: float) -> Out:
         t = self.replay

@@ -4,20 +4,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-# Instance ids of the building itself; every furniture object gets its own id >= FIRST_OBJECT_ID.
-NOTHING_ID = 0
-FLOOR_ID = 1
-WALL_ID = 2
-CEILING_ID = 3
-DOOR_FRAME_ID = 4
-FIRST_OBJECT_ID = 10
-STRUCTURE_IDS: dict[int, str] = {
-    NOTHING_ID: "nothing",
-    FLOOR_ID: "floor",
-    WALL_ID: "wall",
-    CEILING_ID: "ceiling",
-    DOOR_FRAME_ID: "door_frame",
-}
+from shared.conventions import (  # noqa: F401  (re-exported for the scene's users)
+    CEILING_ID,
+    DOOR_FRAME_ID,
+    FIRST_OBJECT_ID,
+    FLOOR_ID,
+    NOTHING_ID,
+    STRUCTURE_IDS,
+    STRUCTURE_NAMES,
+    WALL_ID,
+)
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ from services.sim.render import (
 )
 from services.sim.shapes import Scene
 from services.sim.sim_config import SimConfig
+from shared.geometry import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -31,10 +32,6 @@ class Observation:
     pose: np.ndarray  # (3,) camera pose x, y, yaw
     intrinsics: tuple[float, float, float, float]
     camera_height: float
-
-
-def wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 class Simulator:

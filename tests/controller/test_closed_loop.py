@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from evaluation.episode import run_episode
+from evaluation.methods import get
+from evaluation.stack import StackOptions, build_stack, map_for
 from services.controller.config import WEIGHTS_DIR
-from services.evaluation.episode import run_episode
-from services.evaluation.methods import get
-from services.evaluation.stack import StackOptions, build_stack, map_for
 from services.sim.episodes import make_episodes
 from services.sim.geodesic import Geodesic
 from services.sim.scene import generate_scene

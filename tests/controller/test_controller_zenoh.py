@@ -14,7 +14,7 @@ import torch
 from services.controller.model import ModelConfig, WaypointNet, save_checkpoint
 from shared import keys
 from shared.messages import Guidance, Intent, IntentSelect, ServiceStats, Waypoints
-from tests.procs import wait_until
+from shared.procs import wait_until
 
 
 def _checkpoint(path) -> None:

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from services.controller import costmap as cm
-from services.controller.dataset import TensorData, pack_sample
-from services.controller.synthetic import make_synthetic
+from training.dataset import TensorData, pack_sample
+from training.synthetic import make_synthetic
 
 R = np.sqrt(0.5)
 # Hand-computed: distances 2, 6, 4 min-max normalise to 0, 1, 0.5; encoding pairs use

@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from services.controller.data import DataConfig, parse_seeds, scene_samples
-from services.controller.labels import waypoint_labels
+from shared.conventions import parse_seeds, training_seeds
+from training.data import DataConfig, scene_samples
+from training.labels import waypoint_labels
 
 
 def test_straight_path_ahead_gives_0p2m_spaced_waypoints():
@@ -39,8 +40,8 @@ def test_short_path_repeats_its_end():
 def test_parse_seeds_and_refuses_evaluation_seeds():
     assert parse_seeds("0-3,7") == [0, 1, 2, 3, 7]
     with pytest.raises(ValueError, match="evaluation-only"):
-        parse_seeds("99990-100001")
-    with pytest.raises(ValueError, match="empty"):
+        training_seeds("99990-100001")
+    with pytest.raises(ValueError, match="end before start"):
         parse_seeds("5-2")
 
 

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 import torch
 
-from services.controller.dataset import TensorData
 from services.controller.model import (
     ModelConfig,
     WaypointNet,
@@ -12,8 +11,9 @@ from services.controller.model import (
     load_checkpoint,
     save_checkpoint,
 )
-from services.controller.synthetic import make_synthetic
-from services.controller.train import get_config, train_stage
+from training.dataset import TensorData
+from training.synthetic import make_synthetic
+from training.train import get_config, train_stage
 
 SMALL = dict(width=8, blocks_per_stage=1, head_dim=64)
 

@@ -1,7 +1,7 @@
 """The CI-sized training run learns, and writes checkpoints and loss curves."""
 
 from services.controller.model import load_checkpoint
-from services.controller.train import get_config, run
+from training.train import get_config, run
 
 
 def test_tiny_run_lowers_val_loss_by_30_percent(tmp_path):

@@ -8,18 +8,19 @@ import math
 import numpy as np
 import pytest
 
-from services.evaluation import methods
-from services.evaluation.bench import BenchOptions, _Worker, run_job
-from services.evaluation.episode import CONTROL_DT, run_episode, summary_arrays
-from services.evaluation.experiments import Job, jobs
+from evaluation import methods
+from evaluation.bench import BenchOptions, _Worker, run_job
+from evaluation.episode import CONTROL_DT, run_episode, summary_arrays
+from evaluation.experiments import Job, jobs
+from evaluation.metrics import summarize
 from services.sim.episodes import Episode
 from services.sim.geodesic import Geodesic
-from services.sim.metrics import summarize
 from services.sim.shapes import Box2, Geom, Room, Scene, SceneObject
 from services.sim.world import Simulator
 from shared import keys
 from shared.inproc import InProcess
 from shared.messages import CameraFrame, VelocityCommand
+from shared.service import Logic
 
 
 def corridor_with_cabinet() -> Scene:
@@ -48,11 +49,12 @@ def corridor_with_cabinet() -> Scene:
     )
 
 
-class Scripted:
+class Scripted(Logic):
     """A stand-in for the four services: a fixed velocity for every frame."""
 
     def __init__(self, v: float, w: float) -> None:
         self.inputs = {keys.FRAME: (CameraFrame, "latest")}
+        self.outputs = {keys.CMD: VelocityCommand}
         self.v, self.w = v, w
 
     def handle(self, key, msg, now):
@@ -105,7 +107,7 @@ def test_four_episode_smoke_of_every_method(method, tmp_path_factory, worker, mo
     if m.weights_path is not None and not m.weights_path.exists():
         pytest.fail(f"{m.weights_path} missing: train with 'intentreact train run --config full'")
     out = tmp_path_factory.getbasetemp() / "smoke"  # maps are shared between methods
-    monkeypatch.setattr("services.evaluation.bench._W", worker)
+    monkeypatch.setattr("evaluation.bench._W", worker)
     todo = [j for j in jobs(("main",), list(SMOKE_SEEDS)) if j.task in ("imitate", "reverse")]
     todo = [Job("smoke", method, j.scene_seed, j.task) for j in todo if j.method == "robohop"]
     assert len(todo) == 4
@@ -120,8 +122,8 @@ def test_four_episode_smoke_of_every_method(method, tmp_path_factory, worker, mo
 
 @pytest.mark.parametrize("method,seed", [("robohop", 100002), ("intentreact", 100003)])
 def test_in_process_and_distributed_trajectories_are_identical(method, seed, tmp_path):
-    from services.evaluation.distributed import run_distributed
-    from services.evaluation.stack import build_stack, map_for
+    from evaluation.distributed import run_distributed
+    from evaluation.stack import build_stack, map_for
     from services.sim.episodes import make_episodes
     from services.sim.scene import generate_scene
 

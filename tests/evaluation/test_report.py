@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from services.evaluation.episode import EpisodeResult, StepRecord
-from services.evaluation.report import (
+from evaluation.episode import EpisodeResult, StepRecord
+from evaluation.report import (
     headline,
     load_rows,
     plot_noise,
@@ -20,7 +20,7 @@ from services.evaluation.report import (
     summarize_rows,
     write_tables,
 )
-from services.evaluation.trajectory_plot import plot_trajectory
+from evaluation.trajectory_plot import plot_trajectory
 from services.planner.builder import build_map
 from services.sim.episodes import make_episodes
 from services.sim.scene import generate_scene

@@ -15,7 +15,7 @@ from shared import keys
 from shared.messages import Intent, PerceptionObjects, Waypoints
 from tests.controller.test_controller_zenoh import _answer, _checkpoint
 
-CLI = [sys.executable, "-c", "from shared.cli import main; main()"]
+CLI = [sys.executable, "-c", "from intentreact.cli import main; main()"]
 
 
 def _cli(cluster, *args: str, timeout: float = 60) -> subprocess.CompletedProcess:

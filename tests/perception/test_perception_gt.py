@@ -10,9 +10,9 @@ from services.perception.localize import most_shared_image, nearest_image
 from services.perception.logic import PerceptionLogic
 from services.perception.matching import downsample_nearest
 from services.planner.builder import build_map
-from services.planner.mapfile import save_map
 from services.planner.synthetic import corridor_traversal, render
 from shared import keys
+from shared.mapfile import save_map
 from shared.messages import CameraFrame, Goal, PerceptionObjects
 
 

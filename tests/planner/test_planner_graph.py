@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from services.planner.graph import NO_NODE, adjacency, plan_on
-from services.planner.topomap import MapError
+from shared.topomap import MapError
 
 
 def random_graph(rng: np.random.Generator, n: int, e: int, zero_frac: float):

@@ -8,15 +8,18 @@ import msgpack
 import numpy as np
 import pytest
 
-from services.planner.angles import bearing, robot_to_world, world_to_robot, wrap
 from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
 from services.planner.graph import NO_NODE, plan_to_object
 from services.planner.guidance import frame_guidance
 from services.planner.logic import PlannerLogic
-from services.planner.mapfile import save_map
 from services.planner.synthetic import corridor_traversal
 from shared import keys
+from shared.geometry import bearing
+from shared.geometry import heading_robot_to_world as robot_to_world
+from shared.geometry import heading_world_to_robot as world_to_robot
+from shared.geometry import wrap_angle as wrap
+from shared.mapfile import save_map
 from shared.messages import Goal, Guidance, Intent, PerceptionObjects
 
 
@@ -122,7 +125,7 @@ def test_nothing_matched_falls_back_to_the_localized_image(topo):
 
 def test_unreachable_goal_gives_outliers_and_no_intent():
     # Two components: nodes 0-1 (object 10, 11) and nodes 2-3 (objects 12, 13).
-    from services.planner.topomap import PackedMasks, TopoMap
+    from shared.topomap import PackedMasks, TopoMap
 
     m = np.zeros((4, 4), bool)
     m[1, 1] = True

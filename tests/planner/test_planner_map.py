@@ -11,9 +11,9 @@ from scipy.sparse.csgraph import connected_components
 
 from services.planner.builder import build_map, delaunay_edges
 from services.planner.graph import adjacency
-from services.planner.mapfile import load_map, save_map
 from services.planner.synthetic import corridor_traversal
-from services.planner.topomap import MapError
+from shared.mapfile import load_map, save_map
+from shared.topomap import MapError
 
 
 @pytest.fixture(scope="module")

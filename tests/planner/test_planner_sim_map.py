@@ -15,13 +15,14 @@ from services.planner.cli import map_app
 from services.planner.config import PlannerConfig
 from services.planner.graph import adjacency, plan_to_object
 from services.planner.logic import PlannerLogic
-from services.planner.mapfile import load_map
 from services.sim.episodes import make_episodes
 from services.sim.scene import STRUCTURE_IDS, generate_scene
-from services.sim.traversal import render_traversal, save_traversal
+from services.sim.traversal import render_traversal
 from services.sim.world import Simulator
 from shared import keys
+from shared.mapfile import load_map
 from shared.messages import CameraFrame
+from shared.traversal import save_traversal
 from tests.planner.test_planner_map import brute_force_delaunay
 
 SEED = 7

@@ -12,11 +12,11 @@ from typer.testing import CliRunner
 
 from services.planner.builder import build_map
 from services.planner.cli import intent_app
-from services.planner.mapfile import save_map
 from services.planner.synthetic import corridor_traversal, render
 from shared import keys
+from shared.mapfile import save_map
 from shared.messages import CameraFrame, Goal, Guidance, Intent, IntentSelect
-from tests.procs import wait_until
+from shared.procs import wait_until
 
 GOAL = 21
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from services.safety.arc_check import limit_speed
-from services.safety.bev import BevBuilder
 from services.safety.synthetic import Box, default_intrinsics, render_depth
+from shared.bev import BevBuilder
 
 INTR = default_intrinsics()
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.safety.bev import FREE, INFLATED, OBSTACLE, UNKNOWN, BevBuilder, GridSpec, disk_kernel
 from services.safety.synthetic import Box, default_intrinsics, render_depth
+from shared.bev import FREE, INFLATED, OBSTACLE, UNKNOWN, BevBuilder, GridSpec, disk_kernel
 
 INTR = default_intrinsics()
 

@@ -6,10 +6,12 @@ import math
 
 import numpy as np
 
-from services.safety.bev import OBSTACLE, BevBuilder
-from services.safety.memory import ObstacleMemory, robot_to_world, world_to_robot
+from services.safety.memory import ObstacleMemory
 from services.safety.refine import refine_waypoint
 from services.safety.synthetic import Box, default_intrinsics, render_depth
+from shared.bev import OBSTACLE, BevBuilder
+from shared.geometry import points_robot_to_world as robot_to_world
+from shared.geometry import points_world_to_robot as world_to_robot
 
 INTR = default_intrinsics()
 LOW_BOX_WORLD = (1.0, 1.1, -0.2, 0.2, 0.07)  # 7 cm high: invisible once under the lowest ray

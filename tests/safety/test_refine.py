@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from services.safety.bev import BevBuilder
 from services.safety.refine import RefineParams, free_distance, refine_waypoint
 from services.safety.synthetic import Box, default_intrinsics, render_depth
+from shared.bev import BevBuilder
 
 INTR = default_intrinsics()
 RADIUS = 0.18

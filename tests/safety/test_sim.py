@@ -11,12 +11,12 @@ import math
 import numpy as np
 import pytest
 
-from services.safety.bev import FREE, OBSTACLE, BevBuilder, BevParams
 from services.safety.config import SafetyConfig
 from services.safety.control_law import Limits, control_law
 from services.safety.logic import SafetyLogic
-from services.safety.memory import robot_to_world
 from shared import keys
+from shared.bev import FREE, OBSTACLE, BevBuilder, BevParams
+from shared.geometry import points_robot_to_world as robot_to_world
 from shared.messages import CameraFrame, Waypoints
 
 sim_mod = pytest.importorskip("services.sim.world")

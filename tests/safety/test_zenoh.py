@@ -11,7 +11,7 @@ import numpy as np
 from services.safety.synthetic import default_intrinsics, render_depth
 from shared import keys
 from shared.messages import CameraFrame, VelocityCommand
-from tests.procs import wait_until
+from shared.procs import wait_until
 
 CONTROLLER = "tests.safety.straight_controller"
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pydantic_settings import SettingsConfigDict
 
 from shared.messages import IntentSelect
-from shared.service import Reject, ServiceConfig, run_service
+from shared.service import Logic, Reject, ServiceConfig, run_service
 
 
 class EchoConfig(ServiceConfig):
@@ -17,10 +17,11 @@ class EchoConfig(ServiceConfig):
     ignore_sigterm: bool = False
 
 
-class EchoLogic:
+class EchoLogic(Logic):
     def __init__(self, cfg: EchoConfig) -> None:
         self.inputs = {cfg.in_key: (IntentSelect, "fifo")}
         self.out_key = cfg.out_key
+        self.outputs = {cfg.out_key: IntentSelect}
 
     def handle(self, key, msg, now):
         if msg.source == "reject-me":

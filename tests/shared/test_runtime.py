@@ -7,9 +7,9 @@ import time
 
 import pytest
 
-from shared import keys
+from shared import codec, keys
 from shared.messages import IntentSelect, ServiceStats
-from tests.procs import wait_until
+from shared.procs import wait_until
 
 ECHO = "tests.shared.echo_service"
 
@@ -80,7 +80,8 @@ def test_garbage_publisher_is_counted_and_logged_once(cluster):
         assert _flows(bus, out, "test/a", "warm")
         for i in range(20):
             bus.put_raw("test/a", b"\x00\xffnot msgpack" + bytes([i]))
-            bus.publish("test/a", IntentSelect(robot_id="someone-else", source="x"))
+            # Bus.publish injects this robot's id; a foreign one arrives only as raw bytes
+            bus.put_raw("test/a", codec.encode(IntentSelect(robot_id="someone-else", source="x")))
             bus.publish("test/a", IntentSelect(robot_id=bus.robot_id, source="reject-me"))
         assert _flows(bus, out, "test/a", "still-good")
 

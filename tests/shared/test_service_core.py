@@ -6,10 +6,11 @@ import time
 
 from shared import codec
 from shared.messages import Goal, IntentSelect
-from shared.service import Inbox, Reject, ServiceConfig, ServiceCore
+from shared.service import Inbox, Logic, Reject, ServiceConfig, ServiceCore
 
 
-class Logic:
+class EchoOrFail(Logic):
+    outputs = {"out": Goal}
     inputs = {"a": (IntentSelect, "latest"), "g": (Goal, "fifo")}
 
     def handle(self, key, msg, now):
@@ -20,18 +21,25 @@ class Logic:
         return [("out", msg)]
 
 
+def _wire(msg):
+    """As the sender's runtime would: its robot id injected unless the test set another."""
+    msg.robot_id = msg.robot_id or ServiceConfig().bus.robot_id
+    return codec.encode(msg)
+
+
 def test_core_rejects_and_survives():
-    core = ServiceCore("t", ServiceConfig(), Logic())
+    core = ServiceCore("t", ServiceConfig(), EchoOrFail())
     now = time.time()
-    assert core.on_payload("a", codec.encode(IntentSelect(source="x")), now)
-    assert not core.on_payload("a", codec.encode(IntentSelect(source="x", stamp=now - 10)), now)
-    assert not core.on_payload("a", codec.encode(IntentSelect(source="x", robot_id="r9")), now)
-    assert not core.on_payload("a", codec.encode(Goal(object_id=1)), now)  # wrong schema
+    assert core.on_payload("a", _wire(IntentSelect(source="x")), now)
+    assert not core.on_payload("a", _wire(IntentSelect(source="x", stamp=now - 10)), now)
+    assert not core.on_payload("a", _wire(IntentSelect(source="x", robot_id="r9")), now)
+    assert not core.on_payload("a", _wire(Goal(object_id=1)), now)  # wrong schema
     assert not core.on_payload("zz", b"", now)
-    assert not core.on_payload("g", codec.encode(Goal(object_id=-1)), now)
-    assert not core.on_payload("g", codec.encode(Goal(object_id=0)), now)
+    assert not core.on_payload("a", codec.encode(IntentSelect(source="x")), now)  # no robot id
+    assert not core.on_payload("g", _wire(Goal(object_id=-1)), now)
+    assert not core.on_payload("g", _wire(Goal(object_id=0)), now)
     # fifo inputs are control messages: never stale by stamp
-    assert core.on_payload("g", codec.encode(Goal(object_id=3, stamp=now - 100)), now)
+    assert core.on_payload("g", _wire(Goal(object_id=3, stamp=now - 100)), now)
     assert core.counters.rejected == {
         "stale": 1,
         "robot_id": 1,

@@ -1,10 +1,10 @@
-"""Golden numbers for SR / SPL / Soft-SPL / steps (DESIGN.md section 3)."""
+"""Golden numbers for SR / SPL / Soft-SPL / steps."""
 
 import math
 
 import pytest
 
-from services.sim.metrics import mean_steps_of_successes, soft_spl, spl, success_rate, summarize
+from evaluation.metrics import mean_steps_of_successes, soft_spl, spl, success_rate, summarize
 
 SUCCESS = [True, True, False, True]
 SHORTEST = [10.0, 5.0, 8.0, 6.0]

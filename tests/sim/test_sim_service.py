@@ -4,7 +4,7 @@ import numpy as np
 
 from shared import keys
 from shared.messages import CameraFrame, ServiceStats, SimReset, SimTruth, VelocityCommand
-from tests.procs import wait_until
+from shared.procs import wait_until
 
 
 def test_lockstep_over_zenoh(cluster) -> None:

@@ -8,8 +8,9 @@ import pytest
 from services.sim.scene import generate_scene
 from services.sim.shapes import CEILING_ID, FLOOR_ID, WALL_ID, Box2, Geom, Room, Scene, SceneObject
 from services.sim.sim_config import SimConfig
-from services.sim.traversal import TraversalError, load_traversal, render_traversal, save_traversal
+from services.sim.traversal import render_traversal
 from services.sim.world import Simulator
+from shared.traversal import TraversalError, load_traversal, save_traversal
 
 FRONT = 5.0  # inner face of the wall the camera looks at
 BOX = Box2(3.2, 0.6, 3.8, 1.4)  # cabinet footprint, 1.0 m tall

@@ -1,4 +1,4 @@
-"""Baseline controller methods beside IntentReact (DESIGN.md §3): RoboHop and TANGO. Each
+"""Baseline controller methods beside IntentReact: RoboHop and TANGO. Each
 maps one Guidance (and, for TANGO, the camera frame) to the 10 robot-frame waypoints the
 safety service executes, so every method runs through the same pipeline."""
 
@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-N_WAYPOINTS = 10
-SPACING = 0.2
+from shared.conventions import N_WAYPOINTS, WAYPOINT_SPACING
 
 
 def ray_waypoints(angle: float, turn_in_place: bool = False) -> np.ndarray:
@@ -15,7 +14,7 @@ def ray_waypoints(angle: float, turn_in_place: bool = False) -> np.ndarray:
     ray points sideways from the robot (x = 0) so the control law gives v = 0, |w| = max."""
     if turn_in_place:
         angle = float(np.sign(angle) or 1.0) * np.pi / 2
-    r = SPACING * np.arange(1, N_WAYPOINTS + 1)
+    r = WAYPOINT_SPACING * np.arange(1, N_WAYPOINTS + 1)
     c, s = np.cos(angle), np.sin(angle)
     x = np.zeros_like(r) if turn_in_place else r * c
     wp = np.stack([x, r * s, np.full_like(r, c), np.full_like(r, s)], axis=1)
@@ -28,7 +27,7 @@ def path_waypoints(path_xy: np.ndarray) -> np.ndarray:
     pts = np.vstack([[0.0, 0.0], np.asarray(path_xy, np.float64)])
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    want = np.minimum(SPACING * np.arange(1, N_WAYPOINTS + 1), s[-1])
+    want = np.minimum(WAYPOINT_SPACING * np.arange(1, N_WAYPOINTS + 1), s[-1])
     x = np.interp(want, s, pts[:, 0])
     y = np.interp(want, s, pts[:, 1])
     dx = np.gradient(np.concatenate([[0.0], x]))[1:]

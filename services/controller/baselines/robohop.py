@@ -1,4 +1,4 @@
-"""RoboHop (DESIGN.md §3): steer toward the softmax-weighted pixel offset of the instances
+"""RoboHop: steer toward the softmax-weighted pixel offset of the instances
 with a valid topological distance, weights w_i = softmax(tau (1 - minmax(d_i))), tau = 5;
 omega = -gain * x_off / (W / 2); fixed speed; turn in place when <= 1 valid instance."""
 

@@ -1,4 +1,4 @@
-"""TANGO (DESIGN.md §3): a BEV traversability grid from depth (about 10 x 10 m, 0.125 m
+"""TANGO: a BEV traversability grid from depth (about 10 x 10 m, 0.125 m
 cells, obstacles grown by the robot radius), the sub-goal = the deepest pixel of the
 lowest-cost instance projected into the grid, the grid shortest path to it, and steering
 along that path; RoboHop when the grid has no free path."""
@@ -12,8 +12,8 @@ from scipy.sparse.csgraph import dijkstra
 
 from services.controller.baselines import path_waypoints
 from services.controller.baselines.robohop import robohop_waypoints
-from services.safety.bev import BevBuilder, BevParams, GridSpec
-from services.sim.geodesic import grid_graph
+from shared.bev import BevBuilder, BevParams, GridSpec
+from shared.grid import grid_graph
 from shared.messages import CameraFrame, Guidance
 
 TANGO_GRID = GridSpec(cell=0.125, forward=10.0, behind=0.25, lateral=5.0)

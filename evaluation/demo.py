@@ -6,7 +6,6 @@ loop latency; write a trajectory PNG and a GIF of the paper's four-panel step fi
 from __future__ import annotations
 
 import json
-import math
 import threading
 import time
 from dataclasses import dataclass, field
@@ -23,7 +22,6 @@ from shared.messages import (
     Waypoints,
 )
 
-SERVICES = ("perception", "planner", "controller", "safety", "sim")
 CAMERA_HZ = 10.0
 MAX_STEPS = 750  # 75 s of robot time at 10 Hz: the benchmark's 300 steps of 0.25 s
 
@@ -74,14 +72,14 @@ def run_demo(
     timeout_s: float = 240.0,
     method_name: str = "intentreact",
 ) -> dict:
-    from services.evaluation import methods
-    from services.evaluation.stack import map_for
+    from evaluation import methods
+    from evaluation.session import SERVICES, StackSession
+    from evaluation.stack import StackOptions, map_for, service_configs
+    from services.sim.config import SimServiceConfig
     from services.sim.episodes import make_episodes
     from services.sim.geodesic import Geodesic
     from services.sim.scene import generate_scene
     from services.sim.world import Simulator
-    from shared.bus import Bus, BusSettings
-    from shared.launcher import Launcher, free_port
 
     method = methods.get(method_name)
     if method.controller != "network":
@@ -108,73 +106,48 @@ def run_demo(
         f"shortest path {ep.shortest_path_length:.1f} m, map {map_path}"
     )
 
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    env = {
-        "IR_PERCEPTION_MAP_PATH": str(map_path),
-        "IR_PLANNER_MAP_PATH": str(map_path),
-        "IR_PLANNER_GOAL_OBJECT": str(ep.goal_object),
-        "IR_CONTROLLER_WEIGHTS": str(weights),
-        "IR_SAFETY_REFINE": str(method.refine).lower(),
-        "IR_SIM_MODE": "realtime",
-        "IR_SIM_CAMERA_HZ": str(CAMERA_HZ),
-        "IR_SIM_SCENE_SEED": str(seed),
-        "IR_SIM_TASK": "imitate",
-        "IR_SIM_MAX_STEPS": str(MAX_STEPS),
-    }
+    cfgs = service_configs(method, map_path, ep.goal_object, StackOptions(), lockstep=False)
+    cfgs["sim"] = SimServiceConfig(
+        mode="realtime",
+        camera_hz=CAMERA_HZ,
+        scene_seed=seed,
+        task="imitate",
+        max_steps=MAX_STEPS,
+    )
     log_path = out / "services.log"
-    print(f"[2/4] starting router + {', '.join(SERVICES)} on {endpoint} (logs: {log_path})")
-    launcher = Launcher(port=port, profiles=("sim",), env=env, log_path=log_path)
-    launcher.start()
     rec = Recorder()
-    try:
-        with Bus(BusSettings(connect=[endpoint], connect_timeout_ms=20000)) as bus:
-            subs = [
-                bus.subscribe(k, rec.on)
-                for k in (
-                    keys.SIM_TRUTH,
-                    keys.FRAME,
-                    keys.GUIDANCE,
-                    keys.WAYPOINTS,
-                    keys.CMD,
-                    keys.stats("sim"),
-                )
-            ]
-            deadline = time.monotonic() + 90
-            while True:
-                alive = {s.split("/", 1)[1] for s in bus.alive(keys.HEALTH_ALL)}
-                if alive >= set(SERVICES):
-                    break
-                if time.monotonic() > deadline:
-                    raise SystemExit(
-                        f"services not up after 90 s (alive: {sorted(alive)}); see {log_path}"
-                    )
-                time.sleep(0.2)
-            rec.armed = True
-            print(f"[3/4] Opposite-{offset_deg:g}: the robot starts facing away from the goal")
-            bus.publish(
-                keys.SIM_RESET,
-                SimReset(
-                    scene_seed=seed, task="imitate", episode_index=0, heading_offset_deg=offset_deg
-                ),
+    session = StackSession(cfgs, log_path, startup_timeout_s=90)
+    print(f"[2/4] starting router + {', '.join(SERVICES)} on {session.endpoint} (logs: {log_path})")
+    with session:
+        for k in (
+            keys.SIM_TRUTH,
+            keys.FRAME,
+            keys.GUIDANCE,
+            keys.WAYPOINTS,
+            keys.CMD,
+            keys.stats("sim"),
+        ):
+            session.subscribe(k, rec.on)
+        rec.armed = True
+        print(f"[3/4] Opposite-{offset_deg:g}: the robot starts facing away from the goal")
+        session.reset(
+            SimReset(
+                scene_seed=seed, task="imitate", episode_index=0, heading_offset_deg=offset_deg
             )
-            deadline, last_print = time.monotonic() + timeout_s, 0.0
-            while time.monotonic() < deadline:
-                t = rec.last_truth()
-                if t is not None and t.done:
-                    break
-                if t is not None and time.monotonic() - last_print > 3:
-                    last_print = time.monotonic()
-                    print(
-                        f"      step {t.step:4d}  distance to goal {t.geodesic_to_goal:5.2f} m  "
-                        f"travelled {t.travelled:5.2f} m  collisions {t.collisions}"
-                    )
-                time.sleep(0.05)
-            time.sleep(1.2)  # one more stats period for the final latency figures
-            for s in subs:
-                s.undeclare()
-    finally:
-        launcher.stop()
+        )
+        deadline, last_print = time.monotonic() + timeout_s, 0.0
+        while time.monotonic() < deadline:
+            t = rec.last_truth()
+            if t is not None and t.done:
+                break
+            if t is not None and time.monotonic() - last_print > 3:
+                last_print = time.monotonic()
+                print(
+                    f"      step {t.step:4d}  distance to goal {t.geodesic_to_goal:5.2f} m  "
+                    f"travelled {t.travelled:5.2f} m  collisions {t.collisions}"
+                )
+            time.sleep(0.05)
+        time.sleep(1.2)  # one more stats period for the final latency figures
 
     t = rec.last_truth()
     if t is None:
@@ -206,9 +179,10 @@ def run_demo(
 def write_outputs(rec: Recorder, scene, ep, result: dict, out: Path) -> None:
     import imageio.v2 as imageio
 
-    from services.evaluation.episode import EpisodeResult, StepRecord
-    from services.evaluation.panels import step_figure
-    from services.evaluation.trajectory_plot import plot_trajectory
+    from evaluation.episode import EpisodeResult, StepRecord
+    from evaluation.panels import step_figure
+    from evaluation.trajectory_plot import plot_trajectory
+    from services.sim.episodes import opposite_episode
 
     seqs = sorted(rec.truth)
     traj = []
@@ -227,15 +201,7 @@ def write_outputs(rec: Recorder, scene, ep, result: dict, out: Path) -> None:
                 refined_waypoint=tuple(cmd.refined_waypoint) if cmd else (0.0, 0.0),
             )
         )
-    rotated = ep.start_pose.copy()
-    rotated[2] = math.remainder(
-        rotated[2] + math.radians(result["heading_offset_deg"]), 2 * math.pi
-    )
-    import dataclasses
-
-    shown = dataclasses.replace(
-        ep, task="opposite", start_pose=rotated, heading_offset_deg=result["heading_offset_deg"]
-    )
+    shown = opposite_episode(ep, result["heading_offset_deg"])
     res = EpisodeResult(
         episode_id=ep.episode_id,
         scene_seed=ep.scene_seed,

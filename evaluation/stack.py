@@ -6,21 +6,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from evaluation.methods import Method
 from services.controller.config import ControllerConfig
 from services.controller.logic import ControllerLogic
-from services.evaluation.methods import Method
 from services.perception.config import PerceptionConfig
 from services.perception.logic import PerceptionLogic
 from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
-from services.planner.mapfile import save_map
 from services.safety.config import SafetyConfig
 from services.safety.logic import SafetyLogic
 from services.sim.episodes import Episode
 from services.sim.traversal import render_traversal
 from services.sim.world import Simulator
+from shared.conventions import MAP_SUFFIX
 from shared.inproc import InProcess
+from shared.mapfile import save_map
 from shared.service import ServiceConfig
 
 
@@ -32,7 +33,7 @@ class StackOptions:
 
 def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
     """The episode's teach-run map, built from a rendered traversal on first use."""
-    path = cache_dir / f"{ep.scene_seed}-{ep.task}-{ep.index}.map"
+    path = cache_dir / f"{ep.scene_seed}-{ep.task}-{ep.index}{MAP_SUFFIX}"
     if not path.exists():
         cache_dir.mkdir(parents=True, exist_ok=True)
         trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
@@ -42,9 +43,15 @@ def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
     return path
 
 
-def service_configs(method: Method, map_path: Path, goal_object: int, opts: StackOptions) -> dict:
-    """The typed configs the services would read from their environment for this run."""
-    common = {"max_age_s": 0.0}  # lock-step: wall-clock staleness does not apply
+def service_configs(
+    method: Method, map_path: Path, goal_object: int, opts: StackOptions, lockstep: bool = True
+) -> dict[str, ServiceConfig]:
+    """The typed configs the services read from their environment for this run (the sim's
+    is the caller's: in-process episodes step its logic, distributed ones launch it)."""
+    # lock-step frames carry simulated time: no wall-clock staleness; and the world waits for
+    # the command, so a slow step is never a lost input
+    common = {"max_age_s": 0.0} if lockstep else {}
+    timeouts = {"depth_timeout_s": 30.0, "waypoint_timeout_s": 30.0} if lockstep else {}
     return {
         "perception": PerceptionConfig(map_path=str(map_path), **common),
         "planner": PlannerConfig(
@@ -59,7 +66,7 @@ def service_configs(method: Method, map_path: Path, goal_object: int, opts: Stac
             threads=opts.threads,
             **common,
         ),
-        "safety": SafetyConfig(refine=method.refine, **common),
+        "safety": SafetyConfig(refine=method.refine, **timeouts, **common),
     }
 
 

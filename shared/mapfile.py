@@ -12,7 +12,7 @@ from typing import Any
 import msgpack
 import numpy as np
 
-from services.planner.topomap import MapError, PackedMasks, TopoMap
+from shared.topomap import MapError, PackedMasks, TopoMap
 
 FORMAT = "intentreact-topomap"
 VERSION = 1

@@ -13,15 +13,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from services.planner.topomap import TopoMap  # noqa: E402
+from shared.topomap import TopoMap  # noqa: E402
 
 
 def _walls(ax, seed: int) -> bool:
-    try:
-        from services.sim.scene import generate_scene
-    except ImportError:
-        return False
     import matplotlib.patches as mpatches
+
+    from services.sim.scene import generate_scene
 
     scene = generate_scene(seed)
     for w in scene.walls:

@@ -1,5 +1,5 @@
 """The one `intentreact` command. Each area's subcommands live in its own module and are
-mounted here from a small registry."""
+mounted here from a small registry; this package is the only place that sees them all."""
 
 from __future__ import annotations
 
@@ -20,20 +20,43 @@ SUBAPPS: list[tuple[str, str, str]] = [
     ("map", "services.planner.cli", "map_app"),
     ("intent", "services.planner.cli", "intent_app"),
     ("sim", "services.sim.cli", "app"),
-    ("train", "services.controller.cli", "train_app"),
+    ("train", "training.cli", "train_app"),
 ]
 
 
 # (command, module, function): single commands living in an area's cli module.
 COMMANDS: list[tuple[str, str, str]] = [
-    ("bench", "services.evaluation.cli", "bench"),
-    ("demo", "services.evaluation.cli", "demo"),
+    ("bench", "evaluation.cli", "bench"),
+    ("demo", "evaluation.cli", "demo"),
 ]
 
 
+# (subcommand, command, module, function): a command of one area added to another's group.
+GROUP_COMMANDS: list[tuple[str, str, str, str]] = [
+    ("map", "show", "evaluation.cli", "map_show"),  # draws over the simulator's scene
+]
+
+
+_mounted = False
+
+
+def build_app() -> typer.Typer:
+    """The whole command with every area mounted (once)."""
+    global _mounted
+    if not _mounted:
+        _mount()
+        _mounted = True
+    return app
+
+
 def _mount() -> None:
+    subs = {}
     for name, module, attr in SUBAPPS:
-        app.add_typer(getattr(importlib.import_module(module), attr), name=name)
+        subs[name] = getattr(importlib.import_module(module), attr)
+    for group, name, module, attr in GROUP_COMMANDS:
+        subs[group].command(name)(getattr(importlib.import_module(module), attr))
+    for name, sub in subs.items():
+        app.add_typer(sub, name=name)
     for name, module, attr in COMMANDS:
         app.command(name)(getattr(importlib.import_module(module), attr))
 
@@ -93,8 +116,7 @@ def status(
 
 
 def main() -> None:
-    _mount()
-    app()
+    build_app()()
 
 
 if __name__ == "__main__":

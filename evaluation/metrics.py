@@ -1,4 +1,4 @@
-"""Benchmark metrics exactly as DESIGN.md section 3 (pure functions over per-episode arrays).
+"""Benchmark metrics exactly as the paper defines them (docs/architecture.md, Metrics) (pure functions over per-episode arrays).
 
 SPL  = (1/N) sum S_i * l_i / max(p_i, l_i)
 SSPL = (1/N) sum clip(1 - d_T/d_0, 0, 1) * l_i / max(p_i, l_i)

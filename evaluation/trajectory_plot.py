@@ -14,17 +14,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from services.sim.metrics import spl  # noqa: E402
+from evaluation.metrics import spl  # noqa: E402
 from services.sim.view import draw_layout  # noqa: E402
 
 if TYPE_CHECKING:
-    from services.evaluation.episode import EpisodeResult
+    from evaluation.episode import EpisodeResult
     from services.sim.episodes import Episode
     from services.sim.shapes import Scene
 
 
 def _draw_map(ax, topo) -> None:
-    """Topological-map nodes and edges (duck-typed services.planner.topomap.TopoMap)."""
+    """Topological-map nodes and edges (duck-typed shared.topomap.TopoMap)."""
     xy = np.asarray(topo.node_point)[:, :2]
     seg = np.stack([xy[topo.edge_src], xy[topo.edge_dst]], axis=1)
     ax.add_collection(LineCollection(seg, colors="tab:cyan", lw=0.3, alpha=0.4, zorder=5))

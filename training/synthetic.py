@@ -9,17 +9,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.controller.dataset import Samples, pack_sample
+from shared.conventions import COSTMAP_SHAPE, N_WAYPOINTS, WAYPOINT_SPACING
+from training.dataset import Samples, pack_sample
 
-H, W = 60, 80
+H, W = COSTMAP_SHAPE
 HALF_FOV = np.deg2rad(60.0)
-N_WP, SPACING = 10, 0.2
+N_WP = N_WAYPOINTS
 
 
 def arc_waypoints(final_heading: float) -> np.ndarray:
     """10 waypoints 0.2 m apart whose heading turns linearly to `final_heading`: (10, 4)."""
     headings = final_heading * np.arange(1, N_WP + 1) / N_WP
-    xy = np.cumsum(SPACING * np.stack([np.cos(headings), np.sin(headings)], axis=1), axis=0)
+    xy = np.cumsum(
+        WAYPOINT_SPACING * np.stack([np.cos(headings), np.sin(headings)], axis=1), axis=0
+    )
     return np.concatenate([xy, np.cos(headings)[:, None], np.sin(headings)[:, None]], axis=1)
 
 

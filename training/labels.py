@@ -10,9 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from services.sim.geodesic import Geodesic
+from shared.conventions import N_WAYPOINTS, WAYPOINT_SPACING
 
-N_WAYPOINTS = 10
-SPACING = 0.2
 SMOOTH_M = 0.3  # moving-average window along the path, metres
 FINE = 0.05  # metres between resampled points before smoothing
 
@@ -68,7 +67,7 @@ def waypoint_labels(path_xy: np.ndarray, pose: np.ndarray) -> np.ndarray:
     seg = np.hypot(*np.diff(fine, axis=0).T) if len(fine) > 1 else np.zeros(0)
     arc = np.concatenate([[0.0], np.cumsum(seg)])  # re-measured after smoothing
     total = arc[-1]
-    at = np.minimum(SPACING * np.arange(1, N_WAYPOINTS + 1), total)
+    at = np.minimum(WAYPOINT_SPACING * np.arange(1, N_WAYPOINTS + 1), total)
     x, y = np.interp(at, arc, fine[:, 0]), np.interp(at, arc, fine[:, 1])
     # heading = path tangent over +-FINE; at the path end use the last segment's direction
     a0, a1 = np.maximum(at - FINE, 0.0), np.minimum(at + FINE, total)

@@ -1,4 +1,4 @@
-"""`intentreact bench` and `intentreact demo`."""
+"""`intentreact bench`, `intentreact demo` and `intentreact map show`."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ from pathlib import Path
 
 import typer
 
-from services.evaluation.experiments import EXPERIMENTS, jobs, parse_seeds
+from evaluation.experiments import EXPERIMENTS, jobs
+from shared.conventions import EVAL_SEED_START, parse_seeds
 
 
 def bench(
@@ -27,13 +28,13 @@ def bench(
     distributed: bool = typer.Option(False, help="through the real services over Zenoh (slow)"),
 ) -> None:
     """Run the paper's experiments in lock-step, in-process; resumes an interrupted run."""
-    from services.evaluation.bench import BenchOptions, run_bench
+    from evaluation.bench import BenchOptions, run_bench
 
     seed_list = parse_seeds(seeds)
-    if min(seed_list) < 100000 and not allow_train_seeds:
+    if min(seed_list) < EVAL_SEED_START and not allow_train_seeds:
         raise typer.BadParameter(
             f"seed {min(seed_list)} is a training scene; evaluation seeds "
-            "start at 100000 (or pass --allow-train-seeds)",
+            f"start at {EVAL_SEED_START} (or pass --allow-train-seeds)",
             param_hint="--seeds",
         )
     exps = tuple(e.strip() for e in experiments.split(",") if e.strip())
@@ -51,7 +52,7 @@ def bench(
             distributed=distributed,
         ),
     )
-    from services.evaluation import report
+    from evaluation import report
 
     rows = report.load_rows(results)
     report.write_tables(rows, out / "tables.md")
@@ -72,7 +73,24 @@ def demo(
     ),
 ) -> None:
     """The main job: one real-time Opposite episode through router + services + simulator."""
-    from services.evaluation.demo import run_demo
+    from evaluation.demo import run_demo
 
     result = run_demo(seed, offset, out, timeout_s, method)
     raise typer.Exit(0 if result["steps"] > 0 else 1)
+
+
+def map_show(
+    map_path: Path = typer.Argument(..., help="map file"),
+    output: Path = typer.Option(Path("map.png"), "-o", "--output", help="PNG to write"),
+    scene: bool = typer.Option(True, help="draw the scene walls (rebuilt from the map's seed)"),
+) -> None:
+    """Draw the graph over a top-down view."""
+    from evaluation.mapview import draw_map
+    from shared.mapfile import load_map
+    from shared.topomap import MapError
+
+    try:
+        topo = load_map(map_path)
+    except MapError as e:
+        raise SystemExit(str(e)) from e
+    typer.echo(f"wrote {draw_map(topo, output, with_scene=scene)}")

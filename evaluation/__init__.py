@@ -1,4 +1,4 @@
-"""Closed-loop evaluation: the paper's experiments (DESIGN.md §3 Evaluation) run in lock-step
+"""Closed-loop evaluation: the paper's experiments (docs/architecture.md, Evaluation) run in lock-step
 on the simulator through the very same service logic modules, in-process or over Zenoh.
 
 methods.py   which controller / weights / BEV refinement each compared method uses

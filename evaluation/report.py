@@ -1,6 +1,6 @@
 """Benchmark report: per-episode JSONL rows (EpisodeResult.row()) -> tables.md laid out like
 the paper's tables, the Opposite figure and the intent-noise figure. Metrics come from
-services.sim.metrics; this module only groups rows and formats numbers."""
+evaluation.metrics; this module only groups rows and formats numbers."""
 
 from __future__ import annotations
 
@@ -15,14 +15,14 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from services.evaluation.experiments import (  # noqa: E402
+from evaluation.experiments import (  # noqa: E402
     ABLATION_METHODS,
     MAIN_METHODS,
     MAIN_TASKS,
     NOISE_DEG,
     OPPOSITE_DEG,
 )
-from services.sim.metrics import Summary, summarize  # noqa: E402
+from evaluation.metrics import Summary, summarize  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -144,10 +144,10 @@ def _delta(a: Summary | None, b: Summary | None) -> float | None:
 
 
 def headline(rows: list[dict]) -> list[tuple[str, float | None, float]]:
-    """(setting, IntentReact - ObjectReact SPL in points, required minimum) — issue 7's bar."""
+    """(setting, IntentReact - ObjectReact SPL in points, required minimum) — the project's targets."""
     main = summarize_rows([r for r in rows if r["experiment"] == "main"], ("method", "task"))
     opp = _opposite(rows)
-    need = {"shortcut": 10.0}  # issue 7: >= ObjectReact everywhere, +10 on Shortcut
+    need = {"shortcut": 10.0}  # targets: >= ObjectReact everywhere, +10 on Shortcut
     out = [
         (
             TASK_TITLES[t],

@@ -14,8 +14,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from services.evaluation import methods as method_registry
-from services.evaluation.experiments import Job
+from evaluation import methods as method_registry
+from evaluation.experiments import Job
 
 log = logging.getLogger("intentreact.bench")
 
@@ -84,8 +84,8 @@ def _init_worker() -> None:
 
 def run_job(job: Job, opts: BenchOptions) -> dict:
     """One episode; returns its result row (or an error row saying why it could not run)."""
-    from services.evaluation.episode import run_episode
-    from services.evaluation.stack import StackOptions, build_stack, map_for
+    from evaluation.episode import run_episode, sim_logic_for
+    from evaluation.stack import StackOptions, build_stack, map_for
     from services.sim.episodes import EpisodeError
 
     w = _W or _Worker()
@@ -105,7 +105,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
     ep, bias = job.variant(base)
     map_path = map_for(base, sim, opts.cache_dir or opts.out_dir / "maps")
     if opts.distributed:
-        from services.evaluation.distributed import run_distributed
+        from evaluation.distributed import run_distributed
 
         res = run_distributed(job, ep, base, map_path, bias, opts.max_steps, opts.out_dir / "logs")
     else:
@@ -119,16 +119,14 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         res = run_episode(
             ep,
             stack,
-            sim,
-            geo,
+            sim_logic_for(sim, geo, opts.max_steps),
             method.name,
             job.experiment,
             intent_bias_deg=bias,
             record=opts.trajectories,
-            max_steps=opts.max_steps,
         )
     if opts.trajectories:
-        from services.evaluation.trajectory_plot import plot_trajectory
+        from evaluation.trajectory_plot import plot_trajectory
 
         out = opts.out_dir / "trajectories" / f"{job.key.replace('|', '_')}.png"
         out.parent.mkdir(parents=True, exist_ok=True)

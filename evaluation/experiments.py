@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import zlib
 from dataclasses import dataclass
 
 import numpy as np
 
-from services.sim.episodes import Episode
+from services.sim.episodes import Episode, opposite_episode
 
 MAIN_TASKS = ("imitate", "alt_goal", "shortcut", "reverse")
 MAIN_METHODS = ("robohop", "tango", "objectreact", "intentreact")
@@ -50,12 +48,7 @@ class Job:
         sign = 1.0 if rng.random() < 0.5 else -1.0
         bias = float(rng.uniform(-self.noise_deg, self.noise_deg)) if self.noise_deg else 0.0
         if self.experiment == "opposite":
-            offset = sign * self.heading_offset_deg
-            pose = np.array(ep.start_pose, dtype=np.float64)
-            pose[2] = math.remainder(pose[2] + math.radians(offset), 2 * math.pi)
-            ep = dataclasses.replace(
-                ep, task="opposite", start_pose=pose, heading_offset_deg=offset
-            )
+            ep = opposite_episode(ep, sign * self.heading_offset_deg)
         return ep, bias
 
 
@@ -87,23 +80,3 @@ def jobs(
     if methods:
         out = [j for j in out if j.method in methods]
     return out
-
-
-def parse_seeds(spec: str) -> list[int]:
-    """'100000-100035' or '100000,100004' (ranges inclusive)."""
-    seeds: list[int] = []
-    for part in spec.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        lo, _, hi = part.partition("-")
-        try:
-            a, b = int(lo), int(hi or lo)
-        except ValueError:
-            raise ValueError(f"bad seed range {part!r}; use e.g. 100000-100035") from None
-        if b < a:
-            raise ValueError(f"bad seed range {part!r}: end before start")
-        seeds += range(a, b + 1)
-    if not seeds:
-        raise ValueError(f"no seeds in {spec!r}")
-    return seeds

@@ -26,10 +26,11 @@ def data_cmd(
     workers: int = typer.Option(2, help="worker processes"),
 ) -> None:
     """Write one shard per scene; existing shards are kept, so a rerun resumes."""
-    from services.controller.data import DataConfig, generate, parse_seeds
+    from shared.conventions import training_seeds
+    from training.data import DataConfig, generate
 
     try:
-        seed_list = parse_seeds(seeds)
+        seed_list = training_seeds(seeds)
     except ValueError as e:
         raise typer.BadParameter(str(e), param_hint="--seeds") from e
     report = generate(
@@ -56,7 +57,7 @@ def run_cmd(
     threads: int | None = typer.Option(None, help="torch threads"),
 ) -> None:
     """Base (ObjectReact) -> FiLM only (base frozen) -> joint, then the ablations."""
-    from services.controller.train import get_config, run
+    from training.train import get_config, run
 
     try:
         cfg = get_config(config, data_dir=data_dir, out_dir=out_dir, threads=threads)
@@ -64,7 +65,7 @@ def run_cmd(
         raise typer.BadParameter(str(e), param_hint="--config") from e
     summary = run(cfg)
     if cfg.data_dir is not None:  # real data: document how these weights were made
-        from services.controller.report import write_readme
+        from training.report import write_readme
 
         typer.echo(f"wrote {write_readme(cfg.out_dir, cfg.data_dir)}")
     typer.echo(json.dumps(summary["results"], indent=1))

@@ -18,10 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from services.controller.dataset import Samples, concat, pack_sample, save_shard
-from services.controller.labels import N_WAYPOINTS, SPACING, descend, waypoint_labels
-
-EVAL_SEED_START = 100_000
+from shared.conventions import N_WAYPOINTS, WAYPOINT_SPACING
+from training.dataset import Samples, concat, pack_sample, save_shard
+from training.labels import descend, waypoint_labels
 
 
 @dataclass(frozen=True)
@@ -34,28 +33,6 @@ class DataConfig:
     heading_mix: tuple[float, float, float] = (0.35, 0.35, 0.30)
     jitter_deg: float = 20.0
     min_clearance: float = 0.2  # metres from obstacles for a sampled state (robot radius 0.18)
-
-
-def parse_seeds(spec: str) -> list[int]:
-    """'0-99' or '1,5,7' or '0-9,20' -> sorted seeds; refuses evaluation seeds."""
-    seeds: set[int] = set()
-    for part in spec.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        lo, _, hi = part.partition("-")
-        a, b = int(lo), int(hi) if hi else int(lo)
-        if b < a:
-            raise ValueError(f"seed range {part!r} is empty: write LOW-HIGH with LOW <= HIGH")
-        seeds.update(range(a, b + 1))
-    if not seeds:
-        raise ValueError(f"no seeds in {spec!r}: use e.g. '0-99'")
-    bad = [s for s in seeds if s >= EVAL_SEED_START or s < 0]
-    if bad:
-        raise ValueError(
-            f"seeds {bad[:5]} are evaluation-only (>= {EVAL_SEED_START}) or negative; train on 0-99999"
-        )
-    return sorted(seeds)
 
 
 def sample_state(
@@ -118,8 +95,8 @@ def route_samples(
     from services.planner.builder import build_map
     from services.planner.config import PlannerConfig
     from services.planner.logic import PlannerLogic
-    from services.planner.mapfile import save_map
     from services.sim.traversal import render_traversal
+    from shared.mapfile import save_map
     from shared.messages import CameraFrame, Guidance
 
     trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
@@ -149,7 +126,7 @@ def route_samples(
             pose=tuple(map(float, pose)),
         )
         g = next(m for _, m in planner.guide(perception.objects(frame)) if isinstance(m, Guidance))
-        path = descend(geo, field_nodes, pose[:2], max_length=N_WAYPOINTS * SPACING + 0.6)
+        path = descend(geo, field_nodes, pose[:2], max_length=N_WAYPOINTS * WAYPOINT_SPACING + 0.6)
         rows.append((g, waypoint_labels(path, pose), pose))
     return rows
 

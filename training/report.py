@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from services.controller.train import WEIGHT_NAMES
+from training.train import WEIGHT_NAMES
 
 DATA_CMD = (
     "intentreact train data --seeds {seeds} -o {data_dir} --routes {routes} --states {states}"

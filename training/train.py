@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from services.controller.dataset import Samples, TensorData, load_dir
 from services.controller.model import ModelConfig, WaypointNet, load_base_into, save_checkpoint
-from services.controller.synthetic import make_synthetic
+from training.dataset import Samples, TensorData, load_dir
+from training.synthetic import make_synthetic
 
 WEIGHT_NAMES = {
     "none": "objectreact.pt",

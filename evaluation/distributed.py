@@ -1,0 +1,101 @@
+"""`intentreact bench --distributed`: the same episodes through the real services over Zenoh
+(router + perception + planner + controller + safety + lock-step simulator, each its own
+process, launched from docker-compose.yml like `intentreact up`). For the same seeds it must
+reproduce the in-process trajectories exactly; one launch per episode keeps every service's
+state fresh, so it is meant for checks on a few seeds, not the full run."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from evaluation import methods as method_registry
+from evaluation.episode import EpisodeResult, StepRecord, sim_config
+from evaluation.experiments import Job
+from evaluation.session import StackSession
+from evaluation.stack import StackOptions, service_configs
+from shared.messages import SimReset
+from shared.service import ServiceConfig
+
+
+def episode_configs(
+    job: Job, map_path: Path, goal_object: int, bias_deg: float, max_steps: int
+) -> dict[str, ServiceConfig]:
+    """The typed configs of this episode: those of the in-process stack plus the lock-step
+    simulator service waiting for the reset."""
+    cfgs = service_configs(
+        method_registry.get(job.method), map_path, goal_object, StackOptions(bias_deg)
+    )
+    cfgs["sim"] = sim_config(max_steps).model_copy(
+        update={
+            "scene_seed": job.scene_seed,
+            "task": job.task,
+            "episode_index": job.index,
+            "wait_for_reset": True,
+            "resend_s": 30.0,  # a lost frame is re-sent; in lock-step nothing else is due
+        }
+    )
+    return cfgs
+
+
+def run_distributed(
+    job: Job,
+    ep,
+    base,
+    map_path: Path,
+    bias_deg: float,
+    max_steps: int,
+    log_dir: Path,
+    timeout_s: float = 600.0,
+) -> EpisodeResult:
+    t0 = time.perf_counter()
+    cfgs = episode_configs(job, map_path, base.goal_object, bias_deg, max_steps)
+    log_path = log_dir / f"{job.key.replace('|', '_')}.log"
+    with StackSession(cfgs, log_path) as stack:
+        offset = ep.heading_offset_deg if job.experiment == "opposite" else None
+        stack.reset(
+            SimReset(
+                scene_seed=job.scene_seed,
+                task=job.task,
+                episode_index=job.index,
+                heading_offset_deg=offset,
+            )
+        )
+        if not stack.wait_done(timeout_s):
+            raise RuntimeError(f"episode {job.key} did not finish in {timeout_s} s; see {log_path}")
+        truths = dict(stack.truths)
+    steps = sorted(truths)
+    last = truths[steps[-1]]
+    traj = [
+        StepRecord(
+            pose=tuple(truths[s].pose),
+            v=0.0,
+            w=0.0,
+            intent=(0.0, 0.0),
+            intent_valid=False,
+            refined=False,
+            stopped=False,
+            raw_waypoint=(0.0, 0.0),
+            refined_waypoint=(0.0, 0.0),
+        )
+        for s in steps[:-1]
+    ]
+    return EpisodeResult(
+        episode_id=ep.episode_id,
+        scene_seed=job.scene_seed,
+        task=ep.task,
+        index=job.index,
+        method=job.method,
+        experiment=job.experiment,
+        success=bool(last.success),
+        steps=last.step,
+        shortest=float(ep.shortest_path_length),
+        travelled=float(last.travelled),
+        initial_distance=float(truths[steps[0]].initial_distance),
+        final_distance=float(last.geodesic_to_goal),
+        collisions=last.collisions,
+        heading_offset_deg=float(ep.heading_offset_deg),
+        intent_bias_deg=bias_deg,
+        wall_s=time.perf_counter() - t0,
+        trajectory=traj,
+    )

@@ -1,0 +1,103 @@
+"""`StackSession`: the services of docker-compose.yml as their own processes on an embedded
+router, configured from the same typed configs the in-process stack uses. Start, wait until
+every liveliness token is up, reset an episode, collect the simulator's truth, stop. The
+distributed benchmark, the demo and the loop-latency benchmark all drive the stack this way."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from shared import codec, keys
+from shared.bus import Bus, BusSettings
+from shared.launcher import Launcher
+from shared.messages import SimReset, SimTruth
+from shared.procs import free_port
+from shared.service import ServiceConfig, config_env
+
+SERVICES = ("perception", "planner", "controller", "safety", "sim")
+
+
+class StackSession:
+    def __init__(
+        self,
+        configs: dict[str, ServiceConfig],
+        log_path: Path,
+        startup_timeout_s: float = 120.0,
+    ) -> None:
+        """`configs`: service name -> typed config; each becomes that service's environment."""
+        self.port = free_port()
+        self.endpoint = f"tcp/127.0.0.1:{self.port}"
+        self.log_path = log_path
+        self.startup_timeout_s = startup_timeout_s
+        env: dict[str, str] = {}
+        for cfg in configs.values():
+            env.update(config_env(cfg))
+        self.env = env
+        self.launcher: Launcher | None = None
+        self.bus: Bus | None = None
+        self._handles: list = []
+        self.truths: dict[int, SimTruth] = {}
+        self._done = threading.Event()
+
+    def __enter__(self) -> StackSession:
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        self.launcher = Launcher(
+            port=self.port, profiles=("sim",), env=self.env, log_path=self.log_path
+        )
+        self.launcher.start()
+        try:
+            self.bus = Bus(BusSettings(connect=[self.endpoint], connect_timeout_ms=20000))
+            self._handles.append(self.bus.subscribe(keys.SIM_TRUTH, self._on_truth))
+            self.wait_healthy()
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        for h in self._handles:
+            h.undeclare()
+        self._handles.clear()
+        if self.bus is not None:
+            self.bus.close()
+            self.bus = None
+        if self.launcher is not None:
+            self.launcher.stop()
+            self.launcher = None
+
+    def alive(self) -> set[str]:
+        return {s.split("/", 1)[1] for s in self.bus.alive(keys.HEALTH_ALL)}
+
+    def wait_healthy(self) -> None:
+        deadline = time.monotonic() + self.startup_timeout_s
+        while (alive := self.alive()) < set(SERVICES):
+            if time.monotonic() > deadline:
+                raise RuntimeError(
+                    f"services not up after {self.startup_timeout_s:.0f} s (alive: "
+                    f"{sorted(alive)}); see {self.log_path}"
+                )
+            time.sleep(0.1)
+
+    def subscribe(self, key: str, callback: Callable[[str, bytes], None]) -> None:
+        self._handles.append(self.bus.subscribe(key, callback))
+
+    def _on_truth(self, _key: str, payload: bytes) -> None:
+        t = codec.decode(payload, SimTruth)
+        self.truths[t.step] = t
+        if t.done:
+            self._done.set()
+
+    def reset(self, reset: SimReset) -> None:
+        """Start an episode; the truth of its steps collects in `truths`."""
+        self.truths.clear()
+        self._done.clear()
+        self.bus.publish(keys.SIM_RESET, reset)
+
+    def last_truth(self) -> SimTruth | None:
+        return self.truths[max(self.truths)] if self.truths else None
+
+    def wait_done(self, timeout_s: float) -> bool:
+        return self._done.wait(timeout_s)
