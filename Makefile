@@ -17,8 +17,8 @@ test: $(VENV)/.installed
 	$(PY) -m pytest tests -q
 
 lint: $(VENV)/.installed
-	$(VENV)/bin/ruff check shared services tests bench
-	$(VENV)/bin/ruff format --check shared services tests bench
+	$(VENV)/bin/ruff check shared services training evaluation intentreact tests bench
+	$(VENV)/bin/ruff format --check shared services training evaluation intentreact tests bench
 
 bench: $(VENV)/.installed
 	$(PY) bench/transport.py

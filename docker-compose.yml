@@ -22,7 +22,7 @@ services:
     environment:
       IR_CONNECT: '["tcp/router:7447"]'
       IR_ROBOT_ID: robot0
-      IR_PERCEPTION_MAP_PATH: data/map.msgpack
+      IR_PERCEPTION_MAP_PATH: data/map.irmap
 
   planner:
     <<: *service
@@ -30,7 +30,7 @@ services:
     environment:
       IR_CONNECT: '["tcp/router:7447"]'
       IR_ROBOT_ID: robot0
-      IR_PLANNER_MAP_PATH: data/map.msgpack
+      IR_PLANNER_MAP_PATH: data/map.irmap
 
   controller:
     <<: *service

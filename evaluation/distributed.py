@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from evaluation import methods as method_registry
-from evaluation.episode import EpisodeResult, StepRecord, sim_config
+from evaluation.episode import EpisodeResult, StepRecord, episode_result, sim_config
 from evaluation.experiments import Job
 from evaluation.session import StackSession
 from evaluation.stack import StackOptions, service_configs
@@ -80,22 +80,6 @@ def run_distributed(
         )
         for s in steps[:-1]
     ]
-    return EpisodeResult(
-        episode_id=ep.episode_id,
-        scene_seed=job.scene_seed,
-        task=ep.task,
-        index=job.index,
-        method=job.method,
-        experiment=job.experiment,
-        success=bool(last.success),
-        steps=last.step,
-        shortest=float(ep.shortest_path_length),
-        travelled=float(last.travelled),
-        initial_distance=float(truths[steps[0]].initial_distance),
-        final_distance=float(last.geodesic_to_goal),
-        collisions=last.collisions,
-        heading_offset_deg=float(ep.heading_offset_deg),
-        intent_bias_deg=bias_deg,
-        wall_s=time.perf_counter() - t0,
-        trajectory=traj,
+    return episode_result(
+        ep, last, job.method, job.experiment, bias_deg, time.perf_counter() - t0, traj
     )

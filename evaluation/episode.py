@@ -17,7 +17,7 @@ from services.sim.logic import SimLogic
 from services.sim.world import Simulator
 from shared import keys
 from shared.inproc import InProcess
-from shared.messages import CameraFrame, Guidance, VelocityCommand, Waypoints
+from shared.messages import CameraFrame, Guidance, SimTruth, VelocityCommand, Waypoints
 from shared.service import ServiceCore
 
 MAX_STEPS = 300
@@ -113,6 +113,21 @@ def run_episode(
                 f"episode {ep.episode_id}: the simulator refused the command for frame "
                 f"{cmd.seq}: {sim_core.counters.rejected}"
             )
+    return episode_result(
+        ep, truth, method, experiment, intent_bias_deg, time.perf_counter() - t0, traj
+    )
+
+
+def episode_result(
+    ep: Episode,
+    last: SimTruth,
+    method: str,
+    experiment: str,
+    intent_bias_deg: float,
+    wall_s: float,
+    trajectory: list[StepRecord],
+) -> EpisodeResult:
+    """The episode's numbers from the simulator's truth at its last step."""
     return EpisodeResult(
         episode_id=ep.episode_id,
         scene_seed=ep.scene_seed,
@@ -120,17 +135,17 @@ def run_episode(
         index=ep.index,
         method=method,
         experiment=experiment,
-        success=bool(truth.success),
-        steps=truth.step,
+        success=bool(last.success),
+        steps=last.step,
         shortest=float(ep.shortest_path_length),
-        travelled=float(truth.travelled),
-        initial_distance=float(truth.initial_distance),
-        final_distance=float(truth.geodesic_to_goal),
-        collisions=truth.collisions,
+        travelled=float(last.travelled),
+        initial_distance=float(last.initial_distance),
+        final_distance=float(last.geodesic_to_goal),
+        collisions=last.collisions,
         heading_offset_deg=float(ep.heading_offset_deg),
         intent_bias_deg=intent_bias_deg,
-        wall_s=time.perf_counter() - t0,
-        trajectory=traj,
+        wall_s=wall_s,
+        trajectory=trajectory,
     )
 
 

@@ -6,7 +6,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-WEIGHTS = Path(__file__).resolve().parents[2] / "weights"
+from services.controller.config import WEIGHTS_DIR
+
+WEIGHTS = WEIGHTS_DIR
 
 
 @dataclass(frozen=True)
@@ -19,10 +21,6 @@ class Method:
     @property
     def weights_path(self) -> Path | None:
         return WEIGHTS / self.weights if self.weights else None
-
-    @property
-    def uses_intent(self) -> bool:
-        return self.controller == "network" and self.weights not in (None, "objectreact.pt")
 
 
 METHODS: dict[str, Method] = {

@@ -32,7 +32,7 @@ class StackSession:
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.log_path = log_path
         self.startup_timeout_s = startup_timeout_s
-        env: dict[str, str] = {}
+        env: dict[str, str] = {"IR_ROBOT_ID": BusSettings().robot_id}
         for cfg in configs.values():
             env.update(config_env(cfg))
         self.env = env

@@ -62,6 +62,27 @@ def _mount() -> None:
 
 
 @app.command()
+def graph(
+    readme: bool = typer.Option(False, help="also write the diagram into README.md"),
+) -> None:
+    """Check the stack's declared dataflow (every input has a producer) and print it."""
+    from intentreact.graph import stack_nodes, write_readme
+    from shared.dataflow import check, render
+
+    nodes = stack_nodes()
+    diagram = render(nodes)
+    typer.echo(diagram)
+    problems = check(nodes)
+    for p in problems:
+        typer.echo(f"graph: {p}", err=True)
+    if problems:
+        raise typer.Exit(1)
+    if readme:
+        changed = write_readme(diagram)
+        typer.echo(f"graph: README.md {'updated' if changed else 'already up to date'}")
+
+
+@app.command()
 def up(
     port: int = typer.Option(7447, help="embedded router port on 127.0.0.1"),
     sim: bool = typer.Option(True, help="also start the simulator (compose profile 'sim')"),

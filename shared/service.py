@@ -316,23 +316,22 @@ def run_service(
 
 
 def config_env(cfg: ServiceConfig) -> dict[str, str]:
-    """Environment variables that make a fresh `type(cfg)()` read back `cfg`: one per field
-    that differs from its default (the bus part excluded: launchers set IR_* themselves).
+    """Environment variables that make a fresh `type(cfg)()` read back `cfg`: every field, so
+    nothing else in the environment (a compose file's defaults) can change it; fields that are
+    None are left out (unset reads back as None). The bus part is the launcher's (IR_*).
     Floats are written with repr, so they read back bit for bit."""
     prefix = cfg.model_config.get("env_prefix", "")
     env: dict[str, str] = {}
-    for name, info in type(cfg).model_fields.items():
+    for name in type(cfg).model_fields:
         if name == "bus":
             continue
         value = getattr(cfg, name)
-        if value == info.get_default(call_default_factory=True):
+        if value is None:
             continue
         if isinstance(value, bool):
             text = "true" if value else "false"
         elif isinstance(value, (list, tuple, dict)):
             text = json.dumps(value)
-        elif value is None:
-            raise ValueError(f"{type(cfg).__name__}.{name}: None differs from its default")
         else:
             text = repr(value) if isinstance(value, float) else str(value)
         env[f"{prefix}{name}".upper()] = text

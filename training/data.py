@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from shared.conventions import N_WAYPOINTS, WAYPOINT_SPACING
+from shared.conventions import MAP_SUFFIX, N_WAYPOINTS, WAYPOINT_SPACING
 from training.dataset import Samples, concat, pack_sample, save_shard
 from training.labels import descend, waypoint_labels
 
@@ -75,7 +75,9 @@ def scene_samples(seed: int, cfg: DataConfig) -> Samples:
     try:
         with tempfile.TemporaryDirectory(prefix="ir-data-") as tmp:
             for k, ep in enumerate(episodes):
-                rows = route_samples(sim, geo, ep, Path(tmp) / f"map{k}.irmap", rng, cfg, skipped)
+                rows = route_samples(
+                    sim, geo, ep, Path(tmp) / f"map{k}{MAP_SUFFIX}", rng, cfg, skipped
+                )
                 if rows:
                     parts.append(_pack(rows, seed))
     finally:

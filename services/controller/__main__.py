@@ -1,13 +1,21 @@
 """Run the controller service: python -m services.controller"""
 
+from __future__ import annotations
+
 from services.controller.config import ControllerConfig
 from services.controller.logic import ControllerLogic
 from shared.service import run_service
 
 
-def main() -> None:
+def build() -> tuple[ControllerConfig, ControllerLogic]:
+    """This service's config from the environment and its logic (also what `intentreact
+    graph` reads the declared dataflow from)."""
     cfg = ControllerConfig()
-    run_service("controller", cfg, ControllerLogic(cfg))
+    return cfg, ControllerLogic(cfg)
+
+
+def main() -> None:
+    run_service("controller", *build())
 
 
 if __name__ == "__main__":

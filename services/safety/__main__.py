@@ -7,9 +7,15 @@ from services.safety.logic import SafetyLogic
 from shared.service import run_service
 
 
-def main() -> None:
+def build() -> tuple[SafetyConfig, SafetyLogic]:
+    """This service's config from the environment and its logic (also what `intentreact
+    graph` reads the declared dataflow from)."""
     cfg = SafetyConfig()
-    run_service("safety", cfg, SafetyLogic(cfg))
+    return cfg, SafetyLogic(cfg)
+
+
+def main() -> None:
+    run_service("safety", *build())
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from shared.bev import Bev
-from shared.geometry import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -107,11 +106,13 @@ def refine_waypoint(
 
     n_turn = int(round(360.0 / p.turn_step_deg))
     around = theta + np.arange(n_turn) * math.radians(p.turn_step_deg)
-    around = wrap_angle(around)
+    # atan2(sin, cos), not shared.geometry.wrap_angle: the two differ in the last bit, and
+    # the modulo wrap moved 21 of 192 benchmark rows' travelled distance by 1e-15 m
+    around = np.arctan2(np.sin(around), np.cos(around))
     open_d = free_distance(bev, around, p.turn_probe)
     if open_d.max() <= 0.0:
         return Refinement((0.0, 0.0), True, True, False, "no_free_space")
-    change = np.abs(wrap_angle(around - theta))
+    change = np.abs(np.arctan2(np.sin(around - theta), np.cos(around - theta)))
     # Turn toward the open direction closest to the intent, so the robot keeps turning the
     # way the controller wants instead of flipping to whichever side is more open (which
     # made it rock left-right on the spot); only when nothing is open enough, the most open.

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from evaluation.episode import run_episode
+from evaluation.episode import run_episode, sim_logic_for
 from evaluation.methods import get
 from evaluation.stack import StackOptions, build_stack, map_for
 from services.controller.config import WEIGHTS_DIR
@@ -31,7 +31,7 @@ def run(seed: int, method: str, cache: Path):
         stack = build_stack(
             get(method), map_for(ep, sim, cache), ep.goal_object, StackOptions(threads=2)
         )
-        return run_episode(ep, stack, sim, geo, method)
+        return run_episode(ep, stack, sim_logic_for(sim, geo), method)
     finally:
         sim.close()
 

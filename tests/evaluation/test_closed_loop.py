@@ -10,7 +10,7 @@ import pytest
 
 from evaluation import methods
 from evaluation.bench import BenchOptions, _Worker, run_job
-from evaluation.episode import CONTROL_DT, run_episode, summary_arrays
+from evaluation.episode import CONTROL_DT, run_episode, sim_logic_for, summary_arrays
 from evaluation.experiments import Job, jobs
 from evaluation.metrics import summarize
 from services.sim.episodes import Episode
@@ -69,7 +69,9 @@ def test_metric_golden_numbers_through_the_harness():
     # goal region starts 1 m before the cabinet face at x = 9.4 (grid cells of 5 cm)
     assert ell == pytest.approx(9.4 - 1.0 - 1.0, abs=0.06)
     ep = Episode(-3, "imitate", 0, start, 10, (9.7, 1.0), np.array([start]), ell)
-    straight = run_episode(ep, InProcess({"s": Scripted(0.4, 0.0)}), sim, geo, "scripted")
+    straight = run_episode(
+        ep, InProcess({"s": Scripted(0.4, 0.0)}), sim_logic_for(sim, geo), "scripted"
+    )
     per_step = 0.4 * CONTROL_DT
     assert straight.success and straight.collisions == 0
     assert straight.steps == math.ceil((ell - 0.025) / per_step) or straight.steps == math.ceil(
@@ -77,7 +79,7 @@ def test_metric_golden_numbers_through_the_harness():
     )
     assert straight.travelled == pytest.approx(per_step * straight.steps, abs=0.02)  # spin-up lag
     spinning = run_episode(
-        ep, InProcess({"s": Scripted(0.0, 0.5)}), sim, geo, "scripted", max_steps=20
+        ep, InProcess({"s": Scripted(0.0, 0.5)}), sim_logic_for(sim, geo, 20), "scripted"
     )
     assert not spinning.success and spinning.steps == 20 and spinning.travelled < 1e-3
     assert spinning.final_distance == pytest.approx(ell)
@@ -133,7 +135,11 @@ def test_in_process_and_distributed_trajectories_are_identical(method, seed, tmp
     map_path = map_for(ep, sim, tmp_path / "maps")
     m = methods.get(method)
     inproc = run_episode(
-        ep, build_stack(m, map_path, ep.goal_object), sim, geo, method, record=True, max_steps=30
+        ep,
+        build_stack(m, map_path, ep.goal_object),
+        sim_logic_for(sim, geo, 30),
+        method,
+        record=True,
     )
     sim.close()
     dist = run_distributed(
@@ -145,3 +151,27 @@ def test_in_process_and_distributed_trajectories_are_identical(method, seed, tmp
     assert np.abs(a[-1, :2] - a[0, :2]).max() > 0.1, "the robot did not move: nothing compared"
     np.testing.assert_array_equal(a, b)
     assert inproc.travelled == dist.travelled
+
+
+def test_in_process_episode_runs_under_a_robot_id_from_the_environment(monkeypatch, tmp_path):
+    """Messages carry no default robot id: the runtime injects the configured one, so a shell
+    with IR_ROBOT_ID set still runs (before, every message was rejected as another robot's)."""
+    from evaluation.stack import build_stack, map_for
+    from services.sim.episodes import make_episodes
+    from services.sim.scene import generate_scene
+
+    monkeypatch.setenv("IR_ROBOT_ID", "r7")
+    scene = generate_scene(100000)
+    sim, geo = Simulator(scene), Geodesic(scene)
+    ep = make_episodes(100000, "imitate", 1, geodesic=geo)[0]
+    stack = build_stack(methods.get("robohop"), map_for(ep, sim, tmp_path), ep.goal_object)
+    res = run_episode(ep, stack, sim_logic_for(sim, geo, 12), "robohop")
+    sim.close()
+    assert res.steps == 12 and res.travelled > 0.1
+    for name, core in stack.cores.items():
+        assert core.counters.rejected == {}, (name, core.counters.rejected)
+    assert {m.robot_id for _, m in stack.log} == {"r7"}
+    # a message built with no robot id (as any logic builds them) gets the runtime's
+    frame = next(m for k, m in stack.log if k == keys.FRAME).model_copy(update={"robot_id": ""})
+    out = stack.publish(keys.FRAME, frame)
+    assert any(k == keys.CMD for k, _ in out), [k for k, _ in out]

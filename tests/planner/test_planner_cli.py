@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typer.testing import CliRunner
 
-from services.planner.builder import build_map
 from intentreact.cli import build_app as cli_app
+from services.planner.builder import build_map
 from services.planner.cli import intent_app
 from services.planner.synthetic import corridor_traversal
 from shared.mapfile import save_map

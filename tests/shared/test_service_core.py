@@ -42,14 +42,14 @@ def test_core_rejects_and_survives():
     assert core.on_payload("g", _wire(Goal(object_id=3, stamp=now - 100)), now)
     assert core.counters.rejected == {
         "stale": 1,
-        "robot_id": 1,
+        "robot_id": 2,  # a foreign id and a missing one
         "schema": 1,
         "unknown_key": 1,
         "bad_goal": 1,
         "error": 1,
     }
     st = core.stats(now)
-    assert st.received == 8 and st.rejected["error"] == 1
+    assert st.received == 9 and st.rejected["error"] == 1
 
 
 def test_inbox_latest_wins_and_fifo_keeps_order():
