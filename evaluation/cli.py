@@ -21,6 +21,9 @@ def bench(
         "", help="comma list to restrict methods (default: each experiment's own)"
     ),
     out: Path = typer.Option(Path("runs/bench"), help="results.jsonl, tables.md and plots go here"),
+    episodes: int = typer.Option(
+        3, min=1, help="episodes per scene and task (the paper: 3; the committed 36-scene run: 1)"
+    ),
     workers: int = typer.Option(2, min=1, help="worker processes"),
     max_steps: int = typer.Option(300, min=1),
     trajectories: bool = typer.Option(False, help="write a top-down PNG per episode"),
@@ -39,7 +42,7 @@ def bench(
         )
     exps = tuple(e.strip() for e in experiments.split(",") if e.strip())
     meth = tuple(m.strip() for m in methods.split(",") if m.strip()) or None
-    todo = jobs(exps, seed_list, meth)
+    todo = jobs(exps, seed_list, meth, episodes)
     if not todo:
         raise typer.BadParameter(f"no episodes: methods {meth} are in none of {exps}")
     results = run_bench(

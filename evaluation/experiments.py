@@ -53,30 +53,43 @@ class Job:
 
 
 def jobs(
-    experiments: tuple[str, ...], seeds: list[int], methods: tuple[str, ...] | None = None
+    experiments: tuple[str, ...],
+    seeds: list[int],
+    methods: tuple[str, ...] | None = None,
+    episodes: int = 1,
 ) -> list[Job]:
-    """Every job of the named experiments over `seeds`; `methods` filters (smoke runs)."""
+    """Every job of the named experiments over `seeds`, `episodes` per scene and task (the
+    paper runs 3); `methods` filters (smoke runs)."""
+    if episodes < 1:
+        raise ValueError(f"episodes per scene must be >= 1, got {episodes}")
     out: list[Job] = []
     for seed in seeds:
         for exp in experiments:
-            if exp == "main":
-                out += [Job(exp, m, seed, t) for t in MAIN_TASKS for m in MAIN_METHODS]
-            elif exp == "opposite":
-                out += [
-                    Job(exp, m, seed, "imitate", heading_offset_deg=o)
-                    for o in OPPOSITE_DEG
-                    for m in MAIN_METHODS
-                ]
-            elif exp == "noise":
-                out += [
-                    Job(exp, m, seed, "imitate", noise_deg=a)
-                    for a in NOISE_DEG
-                    for m in NOISE_METHODS
-                ]
-            elif exp == "ablation":
-                out += [Job(exp, m, seed, "imitate") for m in ABLATION_METHODS]
-            else:
-                raise ValueError(f"unknown experiment {exp!r}; choose from {EXPERIMENTS}")
+            out += _jobs_of(exp, seed, episodes)
     if methods:
         out = [j for j in out if j.method in methods]
+    return out
+
+
+def _jobs_of(exp: str, seed: int, episodes: int) -> list[Job]:
+    out: list[Job] = []
+    for i in range(episodes):
+        if exp == "main":
+            out += [Job(exp, m, seed, t, i) for t in MAIN_TASKS for m in MAIN_METHODS]
+        elif exp == "opposite":
+            out += [
+                Job(exp, m, seed, "imitate", i, heading_offset_deg=o)
+                for o in OPPOSITE_DEG
+                for m in MAIN_METHODS
+            ]
+        elif exp == "noise":
+            out += [
+                Job(exp, m, seed, "imitate", i, noise_deg=a)
+                for a in NOISE_DEG
+                for m in NOISE_METHODS
+            ]
+        elif exp == "ablation":
+            out += [Job(exp, m, seed, "imitate", i) for m in ABLATION_METHODS]
+        else:
+            raise ValueError(f"unknown experiment {exp!r}; choose from {EXPERIMENTS}")
     return out

@@ -74,6 +74,8 @@ class PerceptionLogic(Logic):
         if self.topo is not None and self.matcher is not None and self.topo.num_images:
             if self.cfg.localize == "shared":
                 loc = most_shared_image(self.topo, ids, frame.pose, self.cfg.heading_weight)
+            elif self.cfg.localize == "position":
+                loc = nearest_image(self.topo.image_poses, frame.pose, heading_weight=0.0)
             else:
                 loc = nearest_image(self.topo.image_poses, frame.pose, self.cfg.heading_weight)
             matched = self.matcher.match(ids, loc)

@@ -206,7 +206,9 @@ def _try(task: str, s: _Sampler, index: int) -> Episode | None:
 def make_episodes(
     seed: int, task: str, n: int, geodesic: Geodesic | None = None, max_tries: int = 60
 ) -> list[Episode]:
-    """n reproducible episodes of `task` in scene `seed`; EpisodeError says why when it cannot."""
+    """n reproducible episodes of `task` in scene `seed`, each with a goal of its own (as the
+    paper's 3 episodes per scene; Opposite indexes its offsets and may repeat a goal);
+    EpisodeError says why when it cannot. Episode i never depends on n."""
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
     scene = geodesic.scene if geodesic is not None else generate_scene(seed)
@@ -218,8 +220,12 @@ def make_episodes(
     while len(episodes) < n and tries < max_tries * n:
         tries += 1
         ep = _try(task, sampler, len(episodes))
-        if ep is not None:
-            episodes.append(ep)
+        if ep is None:
+            continue
+        if task != "opposite" and ep.goal_object in {e.goal_object for e in episodes}:
+            sampler.reasons["goal already taken by an earlier episode of this task"] += 1
+            continue
+        episodes.append(ep)
     if len(episodes) < n:
         why = "; ".join(f"{k} ({v}x)" for k, v in sampler.reasons.most_common())
         raise EpisodeError(

@@ -47,6 +47,16 @@ def test_downsample_equals_the_documented_slice():
     )
 
 
+def test_position_localiser_ignores_heading(map_file, teach):
+    """GT-PR as ObjectReact: facing backwards at a map pose still localises to that image."""
+    lg = PerceptionLogic(PerceptionConfig(map_path=map_file, localize="position"))
+    pose = teach.poses[4].copy()
+    pose[2] += np.pi
+    ((_, obj),) = lg.handle(keys.FRAME, frame_at(teach, pose), now=0)
+    assert obj.localized_image == 4
+    assert nearest_image(np.array([[0, 0, np.pi], [0.3, 0, 0]]), (0.05, 0, 0), 0.0) == 0
+
+
 def test_nearest_image_uses_position_and_heading():
     poses = np.array([[0, 0, 0], [1, 0, 0], [1, 0, np.pi], [2, 0, 0]], float)
     assert nearest_image(poses, (1.1, 0.0, 0.1), 0.5) == 1
@@ -54,7 +64,7 @@ def test_nearest_image_uses_position_and_heading():
     assert nearest_image(poses, (1.1, 0.0, 3.0), 0.0) in (1, 2)
 
 
-@pytest.mark.parametrize("mode", ["pose", "shared"])
+@pytest.mark.parametrize("mode", ["position", "pose", "shared"])
 @pytest.mark.parametrize("step", [0, 5, 9])
 def test_every_visible_in_map_object_is_matched_on_the_teach_route(teach, map_file, mode, step):
     lg = PerceptionLogic(PerceptionConfig(map_path=map_file, localize=mode, match_window=4))

@@ -49,3 +49,19 @@ def test_same_seed_same_episodes_and_offsets_cycle() -> None:
 def test_unknown_task_is_named() -> None:
     with pytest.raises(ValueError, match="teleport"):
         make_episodes(0, "teleport", 1)
+
+
+@pytest.mark.parametrize("seed", [100000, 100001, 100002])
+def test_three_episodes_per_scene_have_distinct_goals(seed: int) -> None:
+    """The paper's 3 episodes per scene and task: each >= 5 m from its goal, no goal twice,
+    and episode 0 is the one a single-episode run gets (committed results keep their rows)."""
+    geo = Geodesic(generate_scene(seed))
+    for task in ("imitate", "alt_goal", "shortcut", "reverse"):
+        eps = make_episodes(seed, task, 3, geo)
+        assert [e.index for e in eps] == [0, 1, 2]
+        assert len({e.goal_object for e in eps}) == 3, (task, [e.goal_object for e in eps])
+        for e in eps:
+            assert geo.distance_to_object(e.start_pose[:2], e.goal_object) >= MIN_START_GOAL
+        (first,) = make_episodes(seed, task, 1, geo)
+        assert first.goal_object == eps[0].goal_object
+        assert np.array_equal(first.start_pose, eps[0].start_pose)

@@ -1,0 +1,33 @@
+"""Job lists: episodes per scene, and the Opposite variant built by the sim's one function."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from evaluation.experiments import MAIN_METHODS, MAIN_TASKS, Job, jobs
+from services.sim.episodes import Episode, opposite_episode
+
+
+def test_three_episodes_per_scene_and_task():
+    main = jobs(("main",), [100000, 100001], episodes=3)
+    assert len(main) == 2 * 3 * len(MAIN_TASKS) * len(MAIN_METHODS)
+    assert {j.index for j in main} == {0, 1, 2}
+    assert len({j.key for j in main}) == len(main)
+    assert jobs(("main",), [100000]) == [j for j in main if j.index == 0 and j.scene_seed == 100000]
+    with pytest.raises(ValueError, match="episodes per scene must be >= 1, got 0"):
+        jobs(("main",), [100000], episodes=0)
+
+
+def test_opposite_variant_turns_only_the_start_heading():
+    ep = Episode(5, "imitate", 0, np.array([1.0, 2.0, 3.0]), 12, (0, 0), np.zeros((2, 3)), 6.0)
+    job = Job("opposite", "intentreact", 5, "imitate", heading_offset_deg=180)
+    turned, bias = job.variant(ep)
+    assert bias == 0.0 and turned.task == "opposite"
+    assert abs(turned.heading_offset_deg) == 180.0
+    again = opposite_episode(ep, turned.heading_offset_deg)
+    assert np.array_equal(again.start_pose, turned.start_pose)
+    assert math.isclose(abs(math.remainder(turned.start_pose[2] - 3.0, 2 * math.pi)), math.pi)
+    assert turned.start_pose[:2].tolist() == [1.0, 2.0] and turned.goal_object == 12
