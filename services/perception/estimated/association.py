@@ -1,0 +1,128 @@
+"""Mask-to-mask association between two images from verified feature matches, and its
+precision / recall against ground-truth instance ids.
+
+As in ObjectReact's matcher: the score of a mask pair (a in image A, b in image B) is the
+number of verified matches whose keypoint in A lies in a and whose keypoint in B lies in b;
+each mask of A is associated to its best-scoring mask of B when that score reaches a minimum.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.perception.estimated.segmentation_metrics import joint_histogram
+
+
+@dataclass(frozen=True)
+class MaskAssociation:
+    label_a: int
+    label_b: int
+    score: int  # verified matches landing in both masks
+
+
+def _labels_at(masks: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """(M,) labels of `masks` (H, W) under (M, 2) sub-pixel (u, v) points (nearest pixel)."""
+    h, w = masks.shape
+    u = np.clip(np.rint(pts[:, 0]).astype(np.int64), 0, w - 1)
+    v = np.clip(np.rint(pts[:, 1]).astype(np.int64), 0, h - 1)
+    return masks[v, u]
+
+
+def pair_scores(
+    masks_a: np.ndarray, masks_b: np.ndarray, pts_a: np.ndarray, pts_b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Score matrix of all mask pairs.
+
+    masks_*: (H, W) int label images, 0 = no mask. pts_*: (M, 2) pixel (u, v) of the M
+    verified matches in A and in B. Returns labels_a (P,), labels_b (Q,) (sorted, nonzero,
+    every mask of the image) and scores (P, Q) int64.
+    """
+    la = np.unique(masks_a)
+    lb = np.unique(masks_b)
+    la, lb = la[la != 0], lb[lb != 0]
+    pa = np.asarray(pts_a, np.float64).reshape(-1, 2)
+    pb = np.asarray(pts_b, np.float64).reshape(-1, 2)
+    if len(pa) != len(pb):
+        raise ValueError(f"{len(pa)} points in A but {len(pb)} in B")
+    ma, mb = _labels_at(masks_a, pa), _labels_at(masks_b, pb)
+    both = (ma != 0) & (mb != 0)
+    ia = np.searchsorted(la, ma[both])
+    ib = np.searchsorted(lb, mb[both])
+    scores = np.bincount(ia * lb.size + ib, minlength=la.size * lb.size)
+    return la, lb, scores.reshape(la.size, lb.size).astype(np.int64)
+
+
+def associate_masks(
+    masks_a: np.ndarray,
+    masks_b: np.ndarray,
+    pts_a: np.ndarray,
+    pts_b: np.ndarray,
+    min_score: int = 1,
+) -> list[MaskAssociation]:
+    """Each mask of A with its best-scoring mask of B (score >= min_score), by label_a.
+    Ties go to the smaller label_b, so the result does not depend on match order."""
+    la, lb, scores = pair_scores(masks_a, masks_b, pts_a, pts_b)
+    if lb.size == 0:
+        return []
+    best = scores.argmax(axis=1)  # (P,) first maximum = smallest label among ties
+    top = scores[np.arange(la.size), best]
+    return [
+        MaskAssociation(int(la[i]), int(lb[best[i]]), int(top[i]))
+        for i in np.nonzero(top >= max(min_score, 1))[0]
+    ]
+
+
+def majority_labels(est: np.ndarray, gt: np.ndarray) -> dict[int, int]:
+    """GT id covering most pixels of each nonzero estimated mask (ties: smaller id)."""
+    le, lg, counts = joint_histogram(est, gt)
+    best = lg[counts.argmax(axis=1)]
+    return {int(e): int(g) for e, g in zip(le, best, strict=True) if e != 0}
+
+
+@dataclass(frozen=True)
+class AssociationScores:
+    num_edges: int  # scored associations
+    num_correct: int  # of those, both masks carry the same GT instance id
+    num_true: int  # masks of A whose GT instance id also labels some mask of B
+
+    @property
+    def precision(self) -> float:
+        return self.num_correct / self.num_edges if self.num_edges else float("nan")
+
+    @property
+    def recall(self) -> float:
+        return self.num_correct / self.num_true if self.num_true else float("nan")
+
+
+def association_scores(
+    associations: Sequence[MaskAssociation],
+    est_a: np.ndarray,
+    gt_a: np.ndarray,
+    est_b: np.ndarray,
+    gt_b: np.ndarray,
+    ignore_ids: Iterable[int] = (),
+) -> AssociationScores:
+    """Precision and recall of mask associations against GT instance images.
+
+    Each estimated mask takes the majority GT id of its pixels. GT 0 means "no object": an
+    edge from or to such a mask is wrong and it is never a true pair. Masks of A labelled
+    with an `ignore_ids` id (structure) are not scored at all: their edges are left out and
+    they are not true pairs. Since each mask of A has one edge at most, the true pairs are
+    counted per mask of A, which keeps recall <= 1 when B over-segments an object.
+    Counts add up over image pairs (sum the fields, then divide).
+    """
+    ga, gb = majority_labels(est_a, gt_a), majority_labels(est_b, gt_b)
+    skip = set(ignore_ids)
+    in_b = {g for g in gb.values() if g != 0 and g not in skip}
+    edges = correct = 0
+    for a in associations:
+        g = ga.get(a.label_a, 0)
+        if g in skip:
+            continue
+        edges += 1
+        correct += int(g != 0 and gb.get(a.label_b, 0) == g)
+    true = sum(1 for g in ga.values() if g in in_b)
+    return AssociationScores(edges, correct, true)

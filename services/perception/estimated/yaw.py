@@ -1,0 +1,221 @@
+"""Relative yaw between a map image and the robot image, and the bearing-based fallback.
+
+Convention: yaw is the robot camera's heading minus the map camera's heading, counter-clockwise
+positive (the robot turned left of the map view => positive). With OpenCV camera axes (x right,
+y down, z forward) a counter-clockwise turn of the robot about "up" (= camera -y) is the point
+transform x_robot = R_y(yaw) x_map: points in front move to the right in the image.
+
+Estimation from correspondences (map pixel, robot pixel):
+- essential matrix with USAC MAGSAC++, accepted only with >= min_inliers inliers (measured on
+  the simulator: below ~15 inliers the yaw error is no longer bounded by 2 deg);
+- low-parallax check: a pure rotation (or a translation tiny against the scene depth) makes
+  the essential matrix degenerate (any epipole fits, the cheirality test that picks R out of
+  the twisted pair sees points at infinity). We then fit a homography to the inliers; when it
+  explains them and K^-1 H K is a scaled rotation (equal singular values), the rotation is read
+  from the homography instead (method "rotation"). Otherwise recoverPose decomposes E
+  (method "essential").
+- the rotation must be (almost) about the vertical axis: the robot drives on flat ground, a
+  large pitch/roll residual means a wrong decomposition and the estimate is rejected.
+- between the two regimes (parallax of 1-3 px, e.g. 5 cm of travel at 2-10 m depth) neither
+  model is well conditioned: the result is mostly a rejection (measured on synthetic points:
+  no accepted yaw off by more than 1 deg).
+
+Fallback (yaw rejected, or its offset drifting): compare the bearing of the current subgoal
+seen in the image with the bearing predicted from the map geometry and keep an exponential
+moving estimate of the yaw offset (YawOffsetCalibrator).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from services.perception.estimated.features import (
+    Features,
+    Intrinsics,
+    camera_matrix,
+    matched_points,
+    match_features,
+    verify_essential,
+)
+
+
+def wrap_angle(a: float) -> float:
+    """Angle in [-pi, pi)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def camera_rotation(yaw: float) -> np.ndarray:
+    """(3, 3) point transform map camera -> robot camera for a counter-clockwise yaw (rad)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def yaw_from_rotation(r: np.ndarray) -> float:
+    """Yaw of the rotation about the camera y axis closest to (3, 3) `r` (robot convention)."""
+    return math.atan2(r[0, 2] - r[2, 0], r[0, 0] + r[2, 2])
+
+
+def tilt_of(r: np.ndarray, yaw: float) -> float:
+    """Angle (rad) of what remains of `r` once the yaw rotation is taken out: pitch + roll."""
+    res = r @ camera_rotation(yaw).T
+    return math.acos(float(np.clip((np.trace(res) - 1) / 2, -1.0, 1.0)))
+
+
+@dataclass(frozen=True)
+class YawEstimate:
+    accepted: bool
+    yaw: float  # rad, robot convention; nan when rejected
+    inliers: int  # essential-matrix inliers
+    method: str  # "essential", "rotation" or "" when rejected
+    reason: str = ""  # why it was rejected; empty when accepted
+
+
+def _rejected(inliers: int, reason: str) -> YawEstimate:
+    return YawEstimate(False, math.nan, inliers, "", reason)
+
+
+def rotation_from_homography(
+    h: np.ndarray, intrinsics: Intrinsics, max_anisotropy: float
+) -> np.ndarray | None:
+    """(3, 3) rotation R if H ~ K R K^-1, i.e. K^-1 H K has equal singular values within
+    `max_anisotropy` (1 - s_min / s_max); None when the homography is not a pure rotation."""
+    k = camera_matrix(intrinsics)
+    m = np.linalg.inv(k) @ h @ k
+    u, s, vt = np.linalg.svd(m)
+    if s[0] <= 0 or 1 - s[2] / s[0] > max_anisotropy:
+        return None
+    r = u @ vt
+    # H is known up to scale, sign included: a negative scale flips the determinant.
+    return r if np.linalg.det(r) > 0 else -r
+
+
+def estimate_yaw(
+    pts_map: np.ndarray,
+    pts_robot: np.ndarray,
+    intrinsics: Intrinsics,
+    min_inliers: int = 15,
+    threshold_px: float = 1.0,
+    max_anisotropy: float = 0.01,
+    max_tilt: float = math.radians(10.0),
+    max_yaw: float = math.radians(90.0),
+) -> YawEstimate:
+    """Yaw from (M, 2) matched pixels in the map image and in the robot image.
+
+    max_anisotropy: how far from a scaled rotation K^-1 H K may be for the low-parallax path;
+    0.01 bounds its yaw error from an unmodelled translation by about 0.01 rad.
+    max_tilt, max_yaw: plausibility gates against a wrong decomposition of E (the twisted
+    pair is a half turn about the baseline); two 120 deg views turned more than 90 deg apart
+    share a sliver at most, so such a yaw is not believed.
+    """
+    ver = verify_essential(pts_map, pts_robot, intrinsics, threshold_px)
+    n = ver.num_inliers
+    if ver.essential is None or n < min_inliers:
+        return _rejected(n, f"{n} essential-matrix inliers < {min_inliers}")
+    p1 = np.asarray(pts_map, np.float64)[ver.inliers]  # (n, 2)
+    p2 = np.asarray(pts_robot, np.float64)[ver.inliers]
+    # The homography's transfer error is 2-D where the epipolar error is 1-D, hence the wider
+    # threshold; a real second plane or any depth spread leaves far more than 20% outside.
+    h, hmask = cv2.findHomography(p1, p2, cv2.USAC_MAGSAC, 2 * threshold_px)
+    r = None
+    method = "essential"
+    if h is not None and hmask is not None and hmask.sum() >= 0.8 * n:
+        r = rotation_from_homography(h, intrinsics, max_anisotropy)
+        method = "rotation"
+    if r is None:
+        method = "essential"
+        good, r, _t, _mask = cv2.recoverPose(ver.essential, p1, p2, camera_matrix(intrinsics))
+        if good < min_inliers:
+            return _rejected(n, f"{good} points in front of both cameras < {min_inliers}")
+    yaw = yaw_from_rotation(r)
+    tilt = tilt_of(r, yaw)
+    if tilt > max_tilt:
+        return _rejected(
+            n, f"pitch/roll {math.degrees(tilt):.1f} deg > {math.degrees(max_tilt):.1f}"
+        )
+    if abs(yaw) > max_yaw:
+        return _rejected(n, f"|yaw| {math.degrees(yaw):.1f} deg > {math.degrees(max_yaw):.1f}")
+    return YawEstimate(True, yaw, n, method)
+
+
+def yaw_between(
+    map_features: Features,
+    robot_features: Features,
+    intrinsics: Intrinsics,
+    min_inliers: int = 15,
+    ratio: float = 0.8,
+) -> YawEstimate:
+    """Match the two images' RootSIFT features and estimate the yaw from the matches."""
+    pairs = match_features(map_features, robot_features, ratio)
+    pm, pr = matched_points(map_features, robot_features, pairs)
+    return estimate_yaw(pm, pr, intrinsics, min_inliers)
+
+
+# --- fallback: yaw offset from the bearing of the current subgoal ---------------------------
+
+
+def pixel_bearing(u: float, intrinsics: Intrinsics) -> float:
+    """Bearing (rad, left positive) of image column u from the optical axis."""
+    fx, _fy, cx, _cy = intrinsics
+    return math.atan2(-(u - cx), fx)
+
+
+def mask_bearing(mask: np.ndarray, intrinsics: Intrinsics) -> float | None:
+    """Bearing of the centroid column of the nonzero pixels of an (H, W) mask; None if empty."""
+    cols = np.nonzero(mask)[1]
+    if cols.size == 0:
+        return None
+    return pixel_bearing(float(cols.mean()), intrinsics)
+
+
+def predicted_bearing(
+    robot_xy: tuple[float, float], robot_yaw: float, target_xy: tuple[float, float]
+) -> float:
+    """Bearing (rad, left positive) of a world point from a robot pose (map geometry)."""
+    dx, dy = target_xy[0] - robot_xy[0], target_xy[1] - robot_xy[1]
+    return wrap_angle(math.atan2(dy, dx) - robot_yaw)
+
+
+class YawOffsetCalibrator:
+    """Exponential moving estimate of the error of the robot's yaw estimate.
+
+    If the true yaw is the estimate + d, a subgoal predicted at bearing p (from the
+    uncorrected estimate) is observed at p - d, so each observation gives the sample
+    d = p - observed. The first sample initialises the offset; later ones move it by `alpha`
+    of the (wrapped) innovation. Innovations beyond `gate` are taken for mis-associated
+    subgoals and skipped, unless `max_rejects` arrive in a row: then the offset itself is
+    stale and restarts from the newest sample.
+    """
+
+    def __init__(self, alpha: float = 0.2, gate: float = math.radians(30.0), max_rejects: int = 5):
+        if not 0 < alpha <= 1:
+            raise ValueError(f"alpha must be in (0, 1], got {alpha}")
+        self.alpha = alpha
+        self.gate = gate
+        self.max_rejects = max_rejects
+        self.offset = 0.0
+        self.samples = 0
+        self._rejects = 0
+
+    def update(self, observed: float, predicted: float) -> bool:
+        """Feed one (observed, predicted) bearing pair (rad); True if it moved the offset."""
+        sample = wrap_angle(predicted - observed)
+        innovation = wrap_angle(sample - self.offset)
+        if self.samples and abs(innovation) > self.gate:
+            self._rejects += 1
+            if self._rejects < self.max_rejects:
+                return False
+            self.samples = 0
+        self._rejects = 0
+        self.offset = (
+            sample if self.samples == 0 else wrap_angle(self.offset + self.alpha * innovation)
+        )
+        self.samples += 1
+        return True
+
+    def corrected(self, yaw: float) -> float:
+        """The robot yaw estimate with the current offset applied."""
+        return wrap_angle(yaw + self.offset)

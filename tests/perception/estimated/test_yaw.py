@@ -1,0 +1,177 @@
+"""Yaw from the essential matrix (sign, magnitude, degenerate cases) and the bearing fallback."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from services.perception.estimated.features import extract_rootsift
+from services.perception.estimated.synthetic import (
+    default_intrinsics,
+    make_texture,
+    rotate_view,
+    two_plane_view,
+    two_view_points,
+)
+from services.perception.estimated.yaw import (
+    YawOffsetCalibrator,
+    camera_rotation,
+    estimate_yaw,
+    mask_bearing,
+    pixel_bearing,
+    predicted_bearing,
+    yaw_between,
+    yaw_from_rotation,
+)
+
+K = default_intrinsics()
+YAWS_DEG = [-30, -20, -10, 10, 20, 30]
+
+
+def test_intrinsics_of_the_simulator_camera():
+    fx, fy, cx, cy = K
+    assert fx == pytest.approx(160 / math.tan(math.radians(60)))
+    assert fy == fx and (cx, cy) == (159.5, 119.5)
+
+
+def test_turning_left_moves_the_scene_right():
+    # A point straight ahead of the map camera: after a left (positive) turn it is seen to
+    # the right of the optical axis (camera x > 0), i.e. at a negative robot bearing.
+    p = camera_rotation(math.radians(20)) @ np.array([0.0, 0.0, 1.0])
+    assert p[0] > 0 and p[1] == 0
+    u = K[0] * p[0] / p[2] + K[2]
+    assert pixel_bearing(u, K) == pytest.approx(math.radians(-20))
+    assert yaw_from_rotation(camera_rotation(0.3)) == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize("yaw_deg", YAWS_DEG)
+def test_points_with_translation(yaw_deg):
+    rng = np.random.default_rng(yaw_deg + 100)
+    p1, p2 = two_view_points(rng, 300, math.radians(yaw_deg), (0.5, 0.2, 0.0), K)
+    est = estimate_yaw(p1, p2, K)
+    assert est.accepted and est.method == "essential", est
+    assert math.degrees(est.yaw) == pytest.approx(yaw_deg, abs=0.3)
+    assert est.inliers >= 0.9 * len(p1)
+
+
+@pytest.mark.parametrize("yaw_deg", YAWS_DEG)
+@pytest.mark.parametrize("centre", [(0.0, 0.0, 0.0), (0.001, 0.0005, 0.0)])
+def test_pure_rotation_and_tiny_translation_use_the_homography(yaw_deg, centre):
+    # E is degenerate here (recoverPose's cheirality check picks at random); the low-parallax
+    # path must take over and still be accurate.
+    rng = np.random.default_rng(yaw_deg + 200)
+    p1, p2 = two_view_points(rng, 300, math.radians(yaw_deg), centre, K)
+    est = estimate_yaw(p1, p2, K)
+    assert est.accepted and est.method == "rotation", est
+    assert math.degrees(est.yaw) == pytest.approx(yaw_deg, abs=0.3)
+
+
+def test_too_few_inliers_is_rejected_with_the_reason():
+    rng = np.random.default_rng(5)
+    p1, p2 = two_view_points(rng, 300, math.radians(15), (0.5, 0.0, 0.0), K)
+    est = estimate_yaw(p1[:12], p2[:12], K)
+    assert not est.accepted and math.isnan(est.yaw) and est.method == ""
+    assert "< 15" in est.reason and est.inliers <= 12
+    # The same points pass once the threshold allows them.
+    assert estimate_yaw(p1[:12], p2[:12], K, min_inliers=8).accepted
+
+
+def test_random_correspondences_are_rejected():
+    rng = np.random.default_rng(6)
+    p1 = rng.uniform([0, 0], [320, 240], size=(200, 2))
+    p2 = rng.uniform([0, 0], [320, 240], size=(200, 2))
+    assert not estimate_yaw(p1, p2, K).accepted
+
+
+@pytest.fixture(scope="module")
+def texture():
+    img = make_texture((240, 320), np.random.default_rng(0))
+    return img, extract_rootsift(img)
+
+
+@pytest.mark.parametrize("yaw_deg", [-20, 10, 30])
+def test_textured_pure_rotation(texture, yaw_deg):
+    img, feats = texture
+    robot = rotate_view(img, math.radians(yaw_deg), K)
+    est = yaw_between(feats, extract_rootsift(robot), K)
+    assert est.accepted and est.method == "rotation", est
+    assert math.degrees(est.yaw) == pytest.approx(yaw_deg, abs=2.0)
+
+
+def test_textured_two_planes_with_translation():
+    # Planes at 3 m and 6 m seen after a planar move: real parallax, so the essential matrix
+    # is decomposed. SIFT localisation noise leaves a tail (measured over 160 such pairs:
+    # median 0.09 deg, 90% within 0.4 deg, 2 beyond 2 deg, worst 3.2 deg), so the check is
+    # on the distribution, over 12 pairs, rather than on every pair.
+    errors = []
+    for seed in range(3):
+        img = make_texture((240, 320), np.random.default_rng(seed))
+        feats = extract_rootsift(img)
+        for yaw_deg, centre in [
+            (-30, (0.5, 0.2, 0.0)),
+            (-15, (0.3, -0.2, 0.0)),
+            (15, (0.2, 0.0, 0.0)),
+            (30, (0.0, 0.3, 0.0)),
+        ]:
+            robot = two_plane_view(img, math.radians(yaw_deg), centre, K)
+            est = yaw_between(feats, extract_rootsift(robot), K)
+            assert est.accepted and est.method == "essential", est
+            errors.append(abs(math.degrees(est.yaw) - yaw_deg))
+    errors = np.array(errors)
+    assert np.median(errors) < 0.5
+    assert (errors < 2.0).sum() >= 11 and errors.max() < 4.0, errors.round(2)
+
+
+def test_different_textures_are_rejected(texture):
+    _img, feats = texture
+    other = make_texture((240, 320), np.random.default_rng(1))
+    assert not yaw_between(feats, extract_rootsift(other), K).accepted
+
+
+# --- bearing fallback -------------------------------------------------------------------------
+
+
+def test_mask_bearing_of_the_centroid_column():
+    mask = np.zeros((240, 320), bool)
+    assert mask_bearing(mask, K) is None
+    mask[100:110, 60:80] = True  # centroid column 69.5: left of centre, positive bearing
+    assert mask_bearing(mask, K) == pytest.approx(math.atan2(90.0, K[0]))
+
+
+def test_predicted_bearing_from_map_geometry():
+    assert predicted_bearing((0, 0), 0.0, (1, 1)) == pytest.approx(math.pi / 4)
+    assert predicted_bearing((1, 1), math.pi / 2, (0, 1)) == pytest.approx(math.pi / 2)
+    # Wraps: a target behind-left seen from a robot facing -x.
+    assert predicted_bearing((0, 0), math.pi, (1, -0.1)) == pytest.approx(
+        math.atan2(-0.1, 1) - math.pi + 2 * math.pi
+    )
+
+
+def test_calibrator_converges_to_the_yaw_error():
+    # The robot believes it faces 0.5 rad but truly faces 0.6: the offset must become +0.1,
+    # so that corrected(0.5) == 0.6, through noisy observations and one wrong association.
+    rng = np.random.default_rng(2)
+    cal = YawOffsetCalibrator(alpha=0.2)
+    true_yaw, est_yaw = 0.6, 0.5
+    for i in range(60):
+        target = rng.uniform(-3, 3, size=2) + [5, 0]
+        pred = predicted_bearing((0, 0), est_yaw, target)
+        obs = predicted_bearing((0, 0), true_yaw, target) + rng.normal(0, 0.01)
+        if i == 30:
+            obs += 1.5  # a mis-associated subgoal: gated out
+            assert not cal.update(obs, pred)
+            continue
+        assert cal.update(obs, pred)
+    assert cal.offset == pytest.approx(0.1, abs=0.01)
+    assert cal.corrected(est_yaw) == pytest.approx(true_yaw, abs=0.01)
+
+
+def test_calibrator_restarts_after_consistent_rejections():
+    cal = YawOffsetCalibrator(alpha=0.5, gate=0.2, max_rejects=3)
+    assert cal.update(0.0, 0.05) and cal.offset == pytest.approx(0.05)  # first sample sets it
+    assert not cal.update(0.0, 1.0) and not cal.update(0.0, 1.0)
+    assert cal.update(0.0, 1.0) and cal.offset == pytest.approx(1.0)  # third in a row: restart
+    with pytest.raises(ValueError):
+        YawOffsetCalibrator(alpha=0.0)
