@@ -37,8 +37,8 @@ from services.perception.estimated.features import (
     Features,
     Intrinsics,
     camera_matrix,
-    matched_points,
     match_features,
+    matched_points,
     verify_essential,
 )
 
