@@ -67,19 +67,6 @@ def rootsift(descriptors: np.ndarray, eps: float = 1e-7) -> np.ndarray:
     return np.sqrt(d)
 
 
-_SIFT_CACHE: dict[tuple[float, int], cv2.SIFT] = {}
-
-
-def _sift(contrast_threshold: float, max_features: int) -> cv2.SIFT:
-    # Creating a SIFT object costs little, but caching keeps the per-frame path allocation-free.
-    key = (contrast_threshold, max_features)
-    if key not in _SIFT_CACHE:
-        _SIFT_CACHE[key] = cv2.SIFT_create(
-            nfeatures=max_features, contrastThreshold=contrast_threshold
-        )
-    return _SIFT_CACHE[key]
-
-
 def extract_rootsift(
     image: np.ndarray,
     contrast_threshold: float = 0.04,
@@ -94,7 +81,9 @@ def extract_rootsift(
     """
     gray = to_gray(image)
     m = None if mask is None else (mask != 0).astype(np.uint8)
-    kps, desc = _sift(contrast_threshold, max_features).detectAndCompute(gray, m)
+    # A fresh detector per call costs ~10 us and keeps concurrent callers independent.
+    sift = cv2.SIFT_create(nfeatures=max_features, contrastThreshold=contrast_threshold)
+    kps, desc = sift.detectAndCompute(gray, m)
     if desc is None or not kps:
         return Features.empty()
     pts = np.array([kp.pt for kp in kps], np.float32).reshape(-1, 2)

@@ -6,14 +6,17 @@ y down, z forward) a counter-clockwise turn of the robot about "up" (= camera -y
 transform x_robot = R_y(yaw) x_map: points in front move to the right in the image.
 
 Estimation from correspondences (map pixel, robot pixel):
-- essential matrix with USAC MAGSAC++, accepted only with >= min_inliers inliers (measured on
-  the simulator: below ~15 inliers the yaw error is no longer bounded by 2 deg);
+- essential matrix with USAC MAGSAC++, accepted only with >= min_inliers inliers (15 by
+  default: over 15 textured map-to-robot pairs in the simulator the one pair beyond 2 deg of
+  error had 8 inliers);
 - low-parallax check: a pure rotation (or a translation tiny against the scene depth) makes
   the essential matrix degenerate (any epipole fits, the cheirality test that picks R out of
   the twisted pair sees points at infinity). We then fit a homography to the inliers; when it
   explains them and K^-1 H K is a scaled rotation (equal singular values), the rotation is read
-  from the homography instead (method "rotation"). Otherwise recoverPose decomposes E
-  (method "essential").
+  from the homography instead (method "rotation"). When the homography explains them but is
+  no rotation, the scene is one plane: E then has two exact solutions, so are the plane's
+  decompositions; we answer only when those agree (method "plane"), else reject. Otherwise
+  recoverPose decomposes E (method "essential").
 - the rotation must be (almost) about the vertical axis: the robot drives on flat ground, a
   large pitch/roll residual means a wrong decomposition and the estimate is rejected.
 - between the two regimes (parallax of 1-3 px, e.g. 5 cm of travel at 2-10 m depth) neither
@@ -70,7 +73,7 @@ class YawEstimate:
     accepted: bool
     yaw: float  # rad, robot convention; nan when rejected
     inliers: int  # essential-matrix inliers
-    method: str  # "essential", "rotation" or "" when rejected
+    method: str  # "essential", "rotation", "plane" or "" when rejected
     reason: str = ""  # why it was rejected; empty when accepted
 
 
@@ -93,6 +96,23 @@ def rotation_from_homography(
     return r if np.linalg.det(r) > 0 else -r
 
 
+def plane_yaws(
+    h: np.ndarray, p1: np.ndarray, p2: np.ndarray, intrinsics: Intrinsics
+) -> list[float]:
+    """Yaws of the decompositions of a plane-induced homography that keep the (n, 2) matched
+    points in front of both cameras. A plane seen from two poses has up to two such
+    decompositions and nothing in the points tells them apart."""
+    k = camera_matrix(intrinsics)
+    _n, rs, _ts, normals = cv2.decomposeHomographyMat(h, k)
+    # The visibility filter wants normalised (K^-1) coordinates as float32 (N, 1, 2).
+    n1 = cv2.undistortPoints(p1.reshape(-1, 1, 2), k, None).astype(np.float32)
+    n2 = cv2.undistortPoints(p2.reshape(-1, 1, 2), k, None).astype(np.float32)
+    keep = cv2.filterHomographyDecompByVisibleRefpoints(rs, normals, n1, n2)
+    if keep is None:
+        return []
+    return [yaw_from_rotation(rs[int(i)]) for i in keep.ravel()]
+
+
 def estimate_yaw(
     pts_map: np.ndarray,
     pts_robot: np.ndarray,
@@ -102,6 +122,8 @@ def estimate_yaw(
     max_anisotropy: float = 0.01,
     max_tilt: float = math.radians(10.0),
     max_yaw: float = math.radians(90.0),
+    plane_agreement: float = math.radians(2.0),
+    plane_fraction: float = 0.9,
 ) -> YawEstimate:
     """Yaw from (M, 2) matched pixels in the map image and in the robot image.
 
@@ -110,6 +132,8 @@ def estimate_yaw(
     max_tilt, max_yaw: plausibility gates against a wrong decomposition of E (the twisted
     pair is a half turn about the baseline); two 120 deg views turned more than 90 deg apart
     share a sliver at most, so such a yaw is not believed.
+    plane_agreement: how close the yaws of a planar scene's decompositions must be.
+    plane_fraction: share of the inliers the homography must explain to call the scene planar.
     """
     ver = verify_essential(pts_map, pts_robot, intrinsics, threshold_px)
     n = ver.num_inliers
@@ -118,13 +142,28 @@ def estimate_yaw(
     p1 = np.asarray(pts_map, np.float64)[ver.inliers]  # (n, 2)
     p2 = np.asarray(pts_robot, np.float64)[ver.inliers]
     # The homography's transfer error is 2-D where the epipolar error is 1-D, hence the wider
-    # threshold; a real second plane or any depth spread leaves far more than 20% outside.
+    # threshold. Parallax (depth spread + translation) leaves many inliers outside it; a
+    # single plane seen after a translation fits it but fails the rotation test.
     h, hmask = cv2.findHomography(p1, p2, cv2.USAC_MAGSAC, 2 * threshold_px)
     r = None
-    method = "essential"
-    if h is not None and hmask is not None and hmask.sum() >= 0.8 * n:
+    method = "rotation"
+    explained = 0.0 if h is None or hmask is None else float(hmask.sum()) / n
+    if explained >= 0.8:
         r = rotation_from_homography(h, intrinsics, max_anisotropy)
-        method = "rotation"
+        # Enough off-plane inliers pin E down. Measured on synthetic textures (160 pairs
+        # each): one plane had 93-100% of the inliers explained, two planes 65-100% (median
+        # 86%); at 0.9 no accepted single-plane yaw was off by > 0.4 deg and two planes kept
+        # the essential path's accuracy, where 0.95 let single planes through E (8 errors of
+        # 4-6 deg) and 0.85 let a two-plane scene be read as one (a 6 deg error).
+        if r is None and explained >= plane_fraction:
+            # One plane after a translation: E is then ambiguous too (two exact solutions,
+            # USAC returns either), so answer only when the plane's decompositions agree.
+            yaws = plane_yaws(h, p1, p2, intrinsics)
+            if not yaws or max(yaws) - min(yaws) > plane_agreement:
+                shown = ", ".join(f"{math.degrees(y):.1f}" for y in yaws)
+                return _rejected(n, f"planar scene, ambiguous yaw ({shown} deg)")
+            r = camera_rotation(float(np.mean(yaws)))
+            method = "plane"
     if r is None:
         method = "essential"
         good, r, _t, _mask = cv2.recoverPose(ver.essential, p1, p2, camera_matrix(intrinsics))

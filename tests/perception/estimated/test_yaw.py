@@ -102,9 +102,10 @@ def test_textured_pure_rotation(texture, yaw_deg):
 
 def test_textured_two_planes_with_translation():
     # Planes at 3 m and 6 m seen after a planar move: real parallax, so the essential matrix
-    # is decomposed. SIFT localisation noise leaves a tail (measured over 160 such pairs:
-    # median 0.09 deg, 90% within 0.4 deg, 2 beyond 2 deg, worst 3.2 deg), so the check is
-    # on the distribution, over 12 pairs, rather than on every pair.
+    # is decomposed (or, when the matches mostly lie on one plane, the planar path). SIFT
+    # noise leaves a tail (measured over 160 such pairs: 15 declined, accepted median
+    # 0.13 deg, 90% within 0.6 deg, one beyond 2 deg at 3.2 deg), so the check is on the
+    # distribution over 12 pairs (measured: all accepted, worst 1.6 deg).
     errors = []
     for seed in range(3):
         img = make_texture((240, 320), np.random.default_rng(seed))
@@ -117,11 +118,13 @@ def test_textured_two_planes_with_translation():
         ]:
             robot = two_plane_view(img, math.radians(yaw_deg), centre, K)
             est = yaw_between(feats, extract_rootsift(robot), K)
-            assert est.accepted and est.method == "essential", est
-            errors.append(abs(math.degrees(est.yaw) - yaw_deg))
+            # Mostly one plane in view: the planar path may answer (or decline) instead.
+            assert est.method in ("essential", "plane", ""), est
+            errors.append(abs(math.degrees(est.yaw) - yaw_deg) if est.accepted else np.inf)
     errors = np.array(errors)
-    assert np.median(errors) < 0.5
-    assert (errors < 2.0).sum() >= 11 and errors.max() < 4.0, errors.round(2)
+    ok = errors[np.isfinite(errors)]
+    assert ok.size >= 11 and np.median(ok) < 0.5, errors.round(2)
+    assert (ok < 2.0).sum() >= ok.size - 1 and ok.max() < 4.0, errors.round(2)
 
 
 def test_different_textures_are_rejected(texture):
@@ -175,3 +178,18 @@ def test_calibrator_restarts_after_consistent_rejections():
     assert cal.update(0.0, 1.0) and cal.offset == pytest.approx(1.0)  # third in a row: restart
     with pytest.raises(ValueError):
         YawOffsetCalibrator(alpha=0.0)
+
+
+def test_single_plane_after_translation_is_answered_only_when_unambiguous(texture):
+    # One wall at 3 m: the homography fits but is no rotation. Its two decompositions gave
+    # (-20.2) alone for a -20 deg turn but (16.3, 9.9) for a 10 deg turn; before the planar
+    # check the essential path returned 16.3 here, a 6 deg error.
+    img, feats = texture
+    flat = (3.0, 3.0)
+    one = two_plane_view(img, math.radians(-20), (0.5, 0.3, 0.0), K, depths=flat)
+    est = yaw_between(feats, extract_rootsift(one), K)
+    assert est.accepted and est.method == "plane", est
+    assert math.degrees(est.yaw) == pytest.approx(-20, abs=1.0)
+    two = two_plane_view(img, math.radians(10), (0.5, 0.3, 0.0), K, depths=flat)
+    est = yaw_between(feats, extract_rootsift(two), K)
+    assert not est.accepted and "planar scene" in est.reason, est
