@@ -83,11 +83,12 @@ def paint_geom(grid: Grid, geom: Geom, robot_top: float = ROBOT_TOP) -> None:
 
 
 def occupancy_grid(scene: Scene, resolution: float = 0.05, robot_top: float = ROBOT_TOP) -> Grid:
-    """Walls and every furniture primitive that reaches below `robot_top`; outside is blocked."""
+    """Walls, building parts (version 2: jambs, door leaves) and every furniture primitive that
+    reaches below `robot_top`; outside the rooms is blocked."""
     grid = empty_grid(scene.bounds, resolution)
     for wall in scene.walls:
         paint_box(grid, wall)
-    for obj in scene.objects:
+    for obj in (*scene.building, *scene.objects):
         for geom in obj.geoms:
             paint_geom(grid, geom, robot_top)
     np.logical_or(grid.occupied, ~_inside_mask(scene, grid), out=grid.occupied)

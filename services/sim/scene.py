@@ -1,4 +1,7 @@
-"""Seeded procedural apartments: `generate_scene(seed)` and the records it returns.
+"""Seeded procedural apartments: `generate_scene(seed, version)` and the records it returns.
+
+This module holds version 1 (one corridor, services.sim.layout); version 2 lives in
+services.sim.scene_v2 and reuses the furniture placement helpers below.
 
 The same seed always yields the same scene (all randomness flows from one numpy Generator).
 """
@@ -37,6 +40,8 @@ __all__ = [
     "Room",
     "Box2",
     "generate_scene",
+    "SCENE_VERSIONS",
+    "DEFAULT_SCENE_VERSION",
 ]
 
 MIN_OBJECTS, MAX_OBJECTS = 20, 60
@@ -59,14 +64,9 @@ def _clear_of_doors(p: Placed, doors: list[Door]) -> bool:
     return all(fp.distance_to(*d.center) > d.width / 2 + DOOR_KEEPOUT for d in doors)
 
 
-def _place_furniture(rng: np.random.Generator, scene: Scene) -> list[Placed]:
-    grid = empty_grid(scene.bounds, CHECK_RES)
-    skeleton = occupancy_grid(scene, CHECK_RES)
-    grid.occupied[:] = skeleton.occupied
-    placed: list[Placed] = []
+def furniture_plan(rng: np.random.Generator, rooms: list[Room]) -> list[tuple[Room, int]]:
+    """(room, category index) to try, about one object per 3.2 m^2 and >= 3 per room."""
     weights = ROOM_WEIGHTS / ROOM_WEIGHTS.sum()
-    rooms = [r for r in scene.rooms if r.name != "corridor"]
-    corridor = next(r for r in scene.rooms if r.name == "corridor")
     target = int(
         np.clip(
             sum(r.bounds.width * r.bounds.height for r in rooms) / 3.2, MIN_OBJECTS, MAX_OBJECTS
@@ -88,42 +88,95 @@ def _place_furniture(rng: np.random.Generator, scene: Scene) -> list[Placed]:
                 )
             )
         ]
-    corridor_cats = [i for i, c in enumerate(CATEGORIES) if c.name in CORRIDOR_CATEGORIES]
-    plan += [(corridor, int(rng.choice(corridor_cats))) for _ in range(int(rng.integers(1, 4)))]
+    return plan
+
+
+def fits(
+    cand: Placed,
+    room: Room,
+    scene: Scene,
+    grid: Grid,
+    placed: list[Placed],
+    hall: bool,
+    blockers: tuple[Box2, ...] = (),
+) -> bool:
+    """Inside `room`, clear of doors, `placed` and `blockers`, narrow in a hall, and leaves
+    every door reachable; on success `grid` gains the candidate."""
+    fp = cand.footprint()
+    inside = (
+        fp.xmin >= room.bounds.xmin
+        and fp.xmax <= room.bounds.xmax
+        and fp.ymin >= room.bounds.ymin
+        and fp.ymax <= room.bounds.ymax
+    )
+    if (
+        not inside
+        or not _clear_of_doors(cand, scene.doors)
+        or any(fp.overlaps(p.footprint(), 0.1) for p in placed)
+        or any(fp.overlaps(b, 0.05) for b in blockers)
+    ):
+        return False
+    if hall and min(fp.width, fp.height) > 0.5:
+        return False  # keep the corridor passable
+    trial = grid.occupied.copy()
+    trial_grid = Grid(trial, grid.origin, grid.resolution)
+    for g in cand.geoms:
+        paint_geom(trial_grid, g, ROBOT_TOP)
+    if not _connected(trial, scene.doors, grid):
+        return False
+    grid.occupied[:] = trial
+    return True
+
+
+def place_plan(
+    rng: np.random.Generator,
+    plan: list[tuple[Room, int]],
+    scene: Scene,
+    grid: Grid,
+    placed: list[Placed],
+    blockers: tuple[Box2, ...] = (),
+) -> None:
+    """Try each (room, category) of `plan` up to 6 times; append what fits to `placed`."""
     for room, cat_index in plan:
         if len(placed) >= MAX_OBJECTS:
             break
         for _attempt in range(6):
             cand = candidate_in_room(rng, CATEGORIES[cat_index], room.bounds)
-            fp = cand.footprint()
-            inside = (
-                fp.xmin >= room.bounds.xmin
-                and fp.xmax <= room.bounds.xmax
-                and fp.ymin >= room.bounds.ymin
-                and fp.ymax <= room.bounds.ymax
-            )
-            if (
-                not inside
-                or not _clear_of_doors(cand, scene.doors)
-                or any(fp.overlaps(p.footprint(), 0.1) for p in placed)
-            ):
-                continue
-            if room is corridor and min(fp.width, fp.height) > 0.5:
-                continue  # keep the corridor passable
-            trial = grid.occupied.copy()
-            trial_grid = Grid(trial, grid.origin, grid.resolution)
-            for g in cand.geoms:
-                paint_geom(trial_grid, g, ROBOT_TOP)
-            if not _connected(trial, scene.doors, grid):
-                continue
-            grid.occupied[:] = trial
-            placed.append(cand)
-            break
+            if fits(cand, room, scene, grid, placed, room.name in scene.hall_rooms, blockers):
+                placed.append(cand)
+                break
+
+
+def _place_furniture(rng: np.random.Generator, scene: Scene) -> list[Placed]:
+    grid = empty_grid(scene.bounds, CHECK_RES)
+    skeleton = occupancy_grid(scene, CHECK_RES)
+    grid.occupied[:] = skeleton.occupied
+    placed: list[Placed] = []
+    rooms = [r for r in scene.rooms if r.name != "corridor"]
+    corridor = next(r for r in scene.rooms if r.name == "corridor")
+    plan = furniture_plan(rng, rooms)
+    corridor_cats = [i for i, c in enumerate(CATEGORIES) if c.name in CORRIDOR_CATEGORIES]
+    plan += [(corridor, int(rng.choice(corridor_cats))) for _ in range(int(rng.integers(1, 4)))]
+    place_plan(rng, plan, scene, grid, placed)
     return placed
 
 
-def generate_scene(seed: int) -> Scene:
-    """Procedural apartment for `seed`: corridor, >= 3 rooms, doors, dead ends, 20-60 objects."""
+SCENE_VERSIONS = (1, 2)
+DEFAULT_SCENE_VERSION = 1  # the committed benchmark and the shipped weights use version 1
+
+
+def generate_scene(seed: int, version: int = DEFAULT_SCENE_VERSION) -> Scene:
+    """Procedural apartment for `seed`.
+
+    version 1: corridor, >= 3 rooms, doors, dead ends, 20-60 objects, shared structure ids;
+    version 2: one of several templates, HM3D-like instances, textures (services.sim.scene_v2).
+    """
+    if version not in SCENE_VERSIONS:
+        raise ValueError(f"scene version {version!r} unknown; choose one of {SCENE_VERSIONS}")
+    if version == 2:
+        from services.sim.scene_v2 import generate_scene_v2
+
+        return generate_scene_v2(seed)
     if seed < 0:
         raise ValueError(f"scene seed must be >= 0, got {seed}")
     rng = np.random.default_rng(seed)

@@ -5,6 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 # Instance ids of the building itself; every furniture object gets its own id >= FIRST_OBJECT_ID.
+# Version 1 scenes paint walls, door frames and so on with these shared ids; version 2 scenes
+# (HM3D-like) give every wall segment, door leaf and frame side its own id >= FIRST_OBJECT_ID
+# and keep only nothing, floor and ceiling shared.
 NOTHING_ID = 0
 FLOOR_ID = 1
 WALL_ID = 2
@@ -18,6 +21,8 @@ STRUCTURE_IDS: dict[int, str] = {
     CEILING_ID: "ceiling",
     DOOR_FRAME_ID: "door_frame",
 }
+V1_STRUCTURE_IDS: tuple[int, ...] = tuple(range(FIRST_OBJECT_ID))  # 5-9 reserved
+V2_STRUCTURE_IDS: tuple[int, ...] = (NOTHING_ID, FLOOR_ID, CEILING_ID)
 
 
 @dataclass(frozen=True)
@@ -60,13 +65,14 @@ class Geom:
     """One primitive in world coordinates, axis aligned.
 
     size: box -> half extents (hx, hy, hz); cylinder -> (radius, half height, 0);
-    sphere -> (radius, 0, 0).
+    sphere -> (radius, 0, 0). material: MJCF material name ("" = flat colour, version 1).
     """
 
     kind: str
     pos: tuple[float, float, float]
     size: tuple[float, float, float]
     rgba: tuple[float, float, float, float]
+    material: str = ""
 
     @property
     def zmin(self) -> float:
@@ -107,12 +113,17 @@ class SceneObject:
 
 @dataclass(frozen=True)
 class Door:
-    """An opening in a wall. axis 'x': the wall runs along x (opening spans x); 'y' likewise."""
+    """An opening in a wall. axis 'x': the wall runs along x (opening spans x); 'y' likewise.
+
+    kind "door": a doorway (frame, lintel, open leaf in version 2); "opening": a wide gap with
+    nothing around it (open-plan rooms, joints between hall pieces; version 2 only).
+    """
 
     center: tuple[float, float]
     width: float
     axis: str
     rooms: tuple[str, str]
+    kind: str = "door"
 
 
 @dataclass(frozen=True)
@@ -123,7 +134,12 @@ class Room:
 
 @dataclass
 class Scene:
-    """A procedural apartment. Walls are full-height boxes; doors are gaps with a lintel."""
+    """A procedural apartment. Walls are full-height boxes; doors are gaps with a lintel.
+
+    `walls` is what blocks the robot (occupancy); version 1 also renders them as shared-id
+    geoms. Version 2 renders `building` instead: wall segments, door leaves, frame sides and
+    windows, each its own instance, whose wall footprints are exactly `walls`.
+    """
 
     seed: int
     bounds: Box2
@@ -135,6 +151,26 @@ class Scene:
     door_height: float = 2.05
     wall_thickness: float = 0.1
     symmetric: bool = False
+    version: int = 1
+    template: str = "corridor"
+    building: list[SceneObject] = field(default_factory=list)
+    hall_rooms: tuple[str, ...] = ("corridor",)  # rooms that are corridors or halls
+
+    @property
+    def structure_ids(self) -> tuple[int, ...]:
+        """Instance ids that are the building, not objects (a map culls them from its graph)."""
+        return V1_STRUCTURE_IDS if self.version == 1 else V2_STRUCTURE_IDS
+
+    @property
+    def instances(self) -> list[SceneObject]:
+        """Every instance with its own id: building parts then objects."""
+        return [*self.building, *self.objects]
+
+    @property
+    def categories(self) -> dict[int, str]:
+        """Instance id -> category name for every id a GT instance mask of this scene can hold."""
+        named = {i: STRUCTURE_IDS.get(i, "reserved") for i in self.structure_ids}
+        return named | {o.id: o.category for o in self.instances}
 
     def object_by_id(self, object_id: int) -> SceneObject:
         for obj in self.objects:

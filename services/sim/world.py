@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.sim.mjcf import scene_to_mjcf
+from services.sim.mjcf import scene_assets, scene_to_mjcf
 from services.sim.render import (
     Renderer,  # selects the GL backend before mujoco is imported
     mujoco,
@@ -42,7 +42,12 @@ class Simulator:
 
     def __init__(self, scene: Scene, cfg: SimConfig | None = None):
         self.scene, self.cfg = scene, cfg or SimConfig()
-        self.model = mujoco.MjModel.from_xml_string(scene_to_mjcf(scene, self.cfg))
+        xml, assets = scene_to_mjcf(scene, self.cfg), scene_assets(scene)
+        self.model = (
+            mujoco.MjModel.from_xml_string(xml, assets=assets)
+            if assets
+            else mujoco.MjModel.from_xml_string(xml)
+        )
         self.data = mujoco.MjData(self.model)
         self._robot_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "robot")
         self._cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, "eye")
