@@ -13,11 +13,11 @@ app = typer.Typer(
 )
 
 
-def _episodes(seed: int, tasks: list[str], n: int) -> list:
+def _episodes(seed: int, tasks: list[str], n: int, version: int = 1) -> list:
     from services.sim.geodesic import Geodesic
     from services.sim.scene import generate_scene
 
-    geo = Geodesic(generate_scene(seed))
+    geo = Geodesic(generate_scene(seed, version))
     out = []
     for task in tasks:
         try:
@@ -32,13 +32,40 @@ def view(
     seed: int = typer.Option(..., "--seed", help="scene seed"),
     output: Path = typer.Option(Path("scene.png"), "-o", "--output", help="PNG to write"),
     episodes: int = typer.Option(1, help="episodes per task drawn (0: the bare scene)"),
+    version: int = typer.Option(1, "--version", help="scene generator version (1 or 2)"),
 ) -> None:
     """Top-down PNG: walls, doors, objects with ids, the teach route, start and goal of each task."""
     from services.sim.scene import generate_scene
     from services.sim.view import draw_scene
 
-    eps = _episodes(seed, list(TASKS), episodes) if episodes > 0 else []
-    path = draw_scene(generate_scene(seed), eps, output)
+    eps = _episodes(seed, list(TASKS), episodes, version) if episodes > 0 else []
+    path = draw_scene(generate_scene(seed, version), eps, output)
+    typer.echo(f"wrote {path}")
+
+
+def _seed_range(text: str) -> list[int]:
+    """ "100000-100015" -> [100000, ..., 100015]; "3,5,8" -> [3, 5, 8]."""
+    try:
+        if "-" in text:
+            lo, hi = (int(v) for v in text.split("-", 1))
+            return list(range(lo, hi + 1))
+        return [int(v) for v in text.split(",")]
+    except ValueError as e:
+        raise typer.BadParameter(f"--seeds {text!r}: use A-B or A,B,C with integer seeds") from e
+
+
+@app.command()
+def sheet(
+    seeds: str = typer.Option("100000-100015", help="seed range A-B (inclusive) or list A,B,C"),
+    version: int = typer.Option(2, "--version", help="scene generator version (1 or 2)"),
+    output: Path = typer.Option(Path("scenes.png"), "-o", "--output", help="PNG to write"),
+    columns: int = typer.Option(4, min=1, help="scenes per row"),
+) -> None:
+    """Contact sheet: many scenes top-down on one PNG, titled with seed and template."""
+    from services.sim.scene import generate_scene
+    from services.sim.view import draw_sheet
+
+    path = draw_sheet([generate_scene(s, version) for s in _seed_range(seeds)], output, columns)
     typer.echo(f"wrote {path}")
 
 

@@ -117,7 +117,7 @@ def along_wall(
     horizontal = n[1] != 0  # the wall runs along x
     lo = (g.pos[0] - g.size[0]) if horizontal else (g.pos[1] - g.size[1])
     length = 2 * (g.size[0] if horizontal else g.size[1])
-    s = lo + w / 2 + at * max(length - w, 0.0)
+    s = min(max(lo + at * length, lo + w / 2), lo + length - w / 2)
     face = (g.pos[1] + n[1] * g.size[1]) if horizontal else (g.pos[0] + n[0] * g.size[0])
     off = face + (n[1] if horizontal else n[0]) * (d / 2 + 0.005)
     x, y = (s, off) if horizontal else (off, s)
@@ -133,8 +133,8 @@ def hall_slots(
         length = 2 * max(seg.geoms[0].size[0], seg.geoms[0].size[1])
         if length < 0.3:
             continue
-        k = max(1, round(length / HALL_SPACING))
+        k = max(1, math.ceil(length / HALL_SPACING))
         for i in range(k):
             centre = (i + 0.5) / k + float(rng.uniform(-0.1, 0.1)) / k
-            slots.append((seg, float(np.clip(centre, 0.0, 1.0)), 0.85 * length / k))
+            slots.append((seg, float(np.clip(centre, 0.0, 1.0)), 0.7 * length / k))
     return slots

@@ -41,6 +41,7 @@ class SimLogic:
             hfov_deg=cfg.hfov_deg,
             camera_height=cfg.camera_height,
             step_dt=cfg.step_dt,
+            scene_version=cfg.scene_version,
         )
         self.tick_hz = cfg.camera_hz if cfg.mode != "lockstep" else 1.0 / cfg.resend_s
         self.seq = 0
@@ -63,7 +64,7 @@ class SimLogic:
         if self.sim is None or self.sim.scene.seed != seed:
             if self.sim is not None:
                 self.sim.close()
-            self.sim = Simulator(generate_scene(seed), self.sim_cfg)
+            self.sim = Simulator(generate_scene(seed, self.sim_cfg.scene_version), self.sim_cfg)
             self.geo = Geodesic(self.sim.scene)
         self.episode: Episode = make_episodes(seed, task, index + 1, self.geo)[index]
         if heading_offset_deg is not None:

@@ -30,6 +30,7 @@ from services.sim.shapes import (
     Scene,
     SceneObject,
 )
+from services.sim.sim_config import SCENE_VERSIONS
 
 __all__ = [
     "STRUCTURE_IDS",
@@ -161,7 +162,6 @@ def _place_furniture(rng: np.random.Generator, scene: Scene) -> list[Placed]:
     return placed
 
 
-SCENE_VERSIONS = (1, 2)
 DEFAULT_SCENE_VERSION = 1  # the committed benchmark and the shipped weights use version 1
 
 

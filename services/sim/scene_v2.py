@@ -19,12 +19,13 @@ from services.sim.hm3d import building
 from services.sim.layouts_v2 import EDGE_EPS, generate_plan
 from services.sim.occupancy import empty_grid, occupancy_grid
 from services.sim.scene import MIN_OBJECTS, fits, furniture_plan, place_plan
-from services.sim.shapes import FIRST_OBJECT_ID, Box2, Room, Scene, SceneObject
+from services.sim.shapes import FIRST_OBJECT_ID, Box2, Door, Room, Scene, SceneObject
 from services.sim.textures import BANK_PREFIX, UNIQUE_PREFIX, bank_index
 
 VERSION = 2
 CHECK_RES = 0.1
 WALL_HEIGHT, DOOR_HEIGHT = 2.5, 2.05
+SWITCH = next(c for c in WALL_MOUNTED if c.name == "switch")
 P_STANDING = 0.45  # share of hall slots that first try a floor-standing object
 MOUNTED_WEIGHTS = np.array([0.6, 0.25, 0.15])  # picture, wall shelf, switch
 
@@ -50,6 +51,15 @@ def hall_wall_segments(scene: Scene) -> list[tuple[Room, SceneObject]]:
     return out
 
 
+def _gap_box(door: Door) -> Box2:
+    """The doorway itself, 0.1 m wider each side, 0.3 m deep into both rooms."""
+    x, y = door.center
+    a, c = door.width / 2 + 0.1, 0.3
+    return (
+        Box2(x - a, y - c, x + a, y + c) if door.axis == "x" else Box2(x - c, y - a, x + c, y + a)
+    )
+
+
 def _mounted_fits(
     cand: Placed, room: Room, scene: Scene, placed: list[Placed], blockers: tuple[Box2, ...]
 ) -> bool:
@@ -57,7 +67,7 @@ def _mounted_fits(
     fp = cand.footprint()
     return (
         _within(fp, room.bounds)
-        and all(fp.distance_to(*d.center) > d.width / 2 + 0.1 for d in scene.doors)
+        and not any(fp.overlaps(_gap_box(d), 0.0) for d in scene.doors)
         and not any(fp.overlaps(p.footprint(), 0.02) for p in placed)
         and not any(fp.overlaps(b, 0.05) for b in blockers)
     )
@@ -79,10 +89,12 @@ def _place_hall_objects(
             if fits(cand, room, scene, grid, placed, True, blockers):
                 placed.append(cand)
                 continue
-        cat = WALL_MOUNTED[int(rng.choice(len(WALL_MOUNTED), p=mounted_p))]
-        cand = along_wall(rng, cat, seg, at, max_w)
-        if _mounted_fits(cand, room, scene, placed, blockers):
-            placed.append(cand)
+        # a wall-mounted object, then a light switch (small enough for what is left)
+        for cat in (WALL_MOUNTED[int(rng.choice(len(WALL_MOUNTED), p=mounted_p))], SWITCH):
+            cand = along_wall(rng, cat, seg, at, max_w)
+            if _mounted_fits(cand, room, scene, placed, blockers):
+                placed.append(cand)
+                break
 
 
 def _dress(seed: int, obj: SceneObject, new_id: int) -> SceneObject:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+SCENE_VERSIONS = (1, 2)  # procedural generator versions; 1 made the committed benchmark
+
 
 @dataclass(frozen=True)
 class SimConfig:
@@ -20,6 +22,7 @@ class SimConfig:
     extent: float = 10.0  # fixed <statistic extent>: znear/zfar are fractions of it
     znear: float = 0.02  # metres
     zfar: float = 60.0  # metres
+    scene_version: int = 1  # procedural generator version, one of SCENE_VERSIONS
 
     def __post_init__(self) -> None:
         if self.width < 8 or self.height < 8:
@@ -28,6 +31,10 @@ class SimConfig:
             )
         if not 10.0 <= self.hfov_deg < 170.0:
             raise ValueError(f"SimConfig.hfov_deg={self.hfov_deg} must be in [10, 170)")
+        if self.scene_version not in SCENE_VERSIONS:
+            raise ValueError(
+                f"SimConfig.scene_version={self.scene_version!r} must be one of {SCENE_VERSIONS}"
+            )
         if self.step_dt < self.physics_dt:
             raise ValueError(
                 f"SimConfig.step_dt={self.step_dt} must be >= physics_dt={self.physics_dt}"

@@ -1,4 +1,5 @@
-"""Top-down PNG of a scene: walls, doors, objects with ids, and per-task teach route, start and goal."""
+"""Top-down PNG of a scene: walls, doors, objects with ids, and per-task teach route, start and
+goal; and a contact sheet of many scenes with their template names."""
 
 from __future__ import annotations
 
@@ -22,13 +23,15 @@ TASK_COLOURS = {
     "opposite": "tab:purple",
 }
 
+PART_COLOURS = {"door": "saddlebrown", "door_frame": "peru", "window": "deepskyblue"}
+
 
 def draw_layout(ax, scene: Scene, goal_object: int | None = None, labels: bool = True) -> None:
     """Rooms, walls, doors and objects with their ids onto `ax` (the goal object outlined in
     red); `labels` adds room names and object categories. Callers add layers on top."""
     for room in scene.rooms:
         r = room.bounds
-        shade = "0.96" if room.name == "corridor" else "0.9"
+        shade = "0.96" if room.name in scene.hall_rooms else "0.9"
         ax.add_patch(mpatches.Rectangle((r.xmin, r.ymin), r.width, r.height, color=shade, zorder=0))
         if labels:
             ax.text(r.xmin + 0.15, r.ymax - 0.3, room.name, fontsize=7, color="0.5")
@@ -38,6 +41,18 @@ def draw_layout(ax, scene: Scene, goal_object: int | None = None, labels: bool =
         x, y = door.center
         dx, dy = (door.width / 2, 0.0) if door.axis == "x" else (0.0, door.width / 2)
         ax.plot([x - dx, x + dx], [y - dy, y + dy], color="saddlebrown", lw=3, zorder=3)
+    for part in scene.building:  # version 2: door leaves, jambs, windows (walls are drawn above)
+        if part.category in PART_COLOURS:
+            fp = part.footprint()
+            ax.add_patch(
+                mpatches.Rectangle(
+                    (fp.xmin, fp.ymin),
+                    fp.width,
+                    fp.height,
+                    color=PART_COLOURS[part.category],
+                    zorder=3,
+                )
+            )
     for obj in scene.objects:
         fp, goal = obj.footprint(), obj.id == goal_object
         ax.add_patch(
@@ -85,12 +100,39 @@ def draw_scene(
     ax.set_ylim(b.ymin - 0.3, b.ymax + 0.3)
     ax.set_aspect("equal")
     ax.set_title(
-        f"scene {scene.seed} ({len(scene.objects)} objects{', symmetric' if scene.symmetric else ''})",
+        f"scene {scene.seed} v{scene.version} {scene.template} ({len(scene.objects)} objects{', symmetric' if scene.symmetric else ''})",
         fontsize=9,
     )
     if episodes:
         ax.legend(fontsize=6, loc="upper right")
     out = Path(path)
     fig.savefig(out, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def draw_sheet(scenes: Sequence[Scene], path: str | Path, columns: int = 4) -> Path:
+    """One PNG with every scene drawn top-down in a grid, titled seed, template and counts."""
+    rows = math.ceil(len(scenes) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.6 * rows), dpi=100)
+    flat = list(axes.flat) if hasattr(axes, "flat") else [axes]
+    for ax, scene in zip(flat, scenes, strict=False):
+        draw_layout(ax, scene, labels=False)
+        b = scene.bounds
+        ax.set_xlim(b.xmin - 0.3, b.xmax + 0.3)
+        ax.set_ylim(b.ymin - 0.3, b.ymax + 0.3)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(
+            f"{scene.seed} v{scene.version} {scene.template}{' (mirrored)' if scene.symmetric else ''}\n"
+            f"{len(scene.rooms)} rooms, {len(scene.objects)} objects, {len(scene.building)} building parts",
+            fontsize=8,
+        )
+    for ax in flat[len(scenes) :]:
+        ax.axis("off")
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out)
     plt.close(fig)
     return out
