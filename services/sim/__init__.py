@@ -4,7 +4,8 @@ geodesic expert, benchmark episodes, metrics, and the `sim` service.
 Public API (import from the named module):
 
     services.sim.scene:     STRUCTURE_IDS, Scene, SceneObject, Geom, Door, Room, Box2,
-                            generate_scene(seed: int) -> Scene
+                            generate_scene(seed: int, version: int = 1) -> Scene;
+                            scene.structure_ids, .categories, .instances, .version, .template
     services.sim.mjcf:      scene_to_mjcf(scene, SimConfig) -> str
     services.sim.sim_config: SimConfig(width=320, height=240, hfov_deg=120, camera_height=0.4,
                             map_camera_height=1.3, robot_radius=0.18, step_dt=0.1, ...)
@@ -26,9 +27,12 @@ Public API (import from the named module):
                             load_traversal(path) -> Traversal; TraversalError
     services.sim.metrics:   success_rate, spl, soft_spl, mean_steps_of_successes, summarize
     services.sim.view:      draw_scene(scene, episodes, path) -> Path; draw_layout(ax, scene)
-    services.sim.cli:       typer `app`: view --seed N -o PNG, teach, reset
+    services.sim.cli:       typer `app`: view --seed N [--version 2] -o PNG, sheet --version 2
+                            --seeds A-B -o PNG (contact sheet), teach, reset
     services.sim.logic:     SimLogic (service logic; modes lockstep / realtime / replay)
 
-Instance ids: 0 nothing, 1 floor, 2 wall, 3 ceiling, 4 door frame, objects >= 10.
+Instance ids (version 1, the default): 0 nothing, 1 floor, 2 wall, 3 ceiling, 4 door frame,
+objects >= 10. Version 2 (docs/scenes.md): only 0, 1, 3 are structure; every wall segment, door
+leaf, frame side and window is its own instance >= 10.
 Importing services.sim.render (done by world) picks MUJOCO_GL: egl, else osmesa.
 """
