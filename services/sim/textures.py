@@ -75,10 +75,8 @@ def pattern(
     return img
 
 
-@lru_cache(maxsize=4096)
 def wall_texture(seed: int, instance_id: int) -> np.ndarray:
-    """The one texture of wall segment `instance_id` in scene `seed`: a light, muted wallpaper
-    (cached: a scene is often loaded again)."""
+    """The one texture of wall segment `instance_id` in scene `seed`: a light, muted wallpaper."""
     rng = np.random.default_rng([seed, instance_id, 1])
     base = rng.uniform(0.62, 0.9, 3).astype(np.float32)
     base = 0.6 * base + 0.4 * base.mean()  # muted, as painted walls and wallpaper are
@@ -105,6 +103,12 @@ def _bank_png(k: int) -> bytes:
     return png_bytes(bank_texture(k))
 
 
+@lru_cache(maxsize=2048)
+def _wall_png(seed: int, instance_id: int) -> bytes:
+    """Cached as PNG (~7 kB, not the 196 kB image): a scene is often loaded again."""
+    return png_bytes(wall_texture(seed, instance_id))
+
+
 def bank_index(seed: int, instance_id: int, salt: int = 0) -> int:
     """Which bank pattern instance `instance_id` of scene `seed` wears (salt: floor vs ceiling)."""
     return int(np.random.default_rng([seed, instance_id, salt, 3]).integers(BANK_SIZE))
@@ -115,7 +119,7 @@ def texture_assets(seed: int, texture_names: set[str]) -> dict[str, bytes]:
     assets: dict[str, bytes] = {}
     for name in sorted(texture_names):
         if name.startswith(UNIQUE_PREFIX):
-            png = png_bytes(wall_texture(seed, int(name[len(UNIQUE_PREFIX) :])))
+            png = _wall_png(seed, int(name[len(UNIQUE_PREFIX) :]))
         elif name.startswith(BANK_PREFIX):
             png = _bank_png(int(name[len(BANK_PREFIX) :]))
         else:
