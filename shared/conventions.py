@@ -20,6 +20,9 @@ STRUCTURE_NAMES: dict[int, str] = {
 # Ids below FIRST_OBJECT_ID are never objects (5..9 are reserved): perception and the map
 # builder cull them from the object graph.
 STRUCTURE_IDS: tuple[int, ...] = tuple(range(FIRST_OBJECT_ID))
+# HM3D-like scenes (simulator scene version 2) annotate walls, doors, frames and windows as
+# instances of their own, like HM3D: only floor and ceiling are culled (as ObjectReact does).
+HM3D_STRUCTURE_IDS: tuple[int, ...] = (NOTHING_ID, FLOOR_ID, CEILING_ID)
 
 # The costmap is the 240x320 camera image subsampled by 4 (nearest: img[2::4, 2::4]).
 IMAGE_SHAPE = (240, 320)  # rows x cols of the default camera
