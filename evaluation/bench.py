@@ -28,13 +28,28 @@ class BenchOptions:
     trajectories: bool = False  # write a top-down PNG per episode
     cache_dir: Path | None = None  # teach-run maps; default out_dir/maps
     distributed: bool = False  # through the real services over Zenoh instead of in-process
+    scene_version: int = 1  # procedural generator (1: the committed benchmark's scenes)
+    localize: str | None = None  # GT localiser; None: "pose" on version 1, "position" after
+
+    def __post_init__(self) -> None:
+        if self.localize not in (None, "position", "pose", "shared"):
+            raise ValueError(f"localize={self.localize!r}: choose position, pose or shared")
+        if self.scene_version not in (1, 2):
+            raise ValueError(f"scene_version={self.scene_version!r}: choose 1 or 2")
+
+    @property
+    def localizer(self) -> str:
+        if self.localize is not None:
+            return self.localize
+        return "pose" if self.scene_version == 1 else "position"
 
 
 class _Worker:
     """Per-process caches: one scene (simulator + geodesic + episodes) and loaded models."""
 
-    def __init__(self) -> None:
+    def __init__(self, scene_version: int = 1) -> None:
         self.seed: int | None = None
+        self.version = scene_version
         self.models: dict[Path, object] = {}
 
     def scene(self, seed: int):
@@ -46,7 +61,7 @@ class _Worker:
             if self.seed is not None:
                 self.sim.close()
             self.seed = seed
-            self.scene_obj = generate_scene(seed)
+            self.scene_obj = generate_scene(seed, self.version)
             self.sim = Simulator(self.scene_obj)
             self.geo = Geodesic(self.scene_obj)
             self.episodes: dict[tuple[str, int], object] = {}
@@ -89,6 +104,8 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
     from services.sim.episodes import EpisodeError
 
     w = _W or _Worker()
+    if w.version != opts.scene_version:
+        w.__init__(opts.scene_version)  # a worker's caches hold one scene version's scenes
     method = method_registry.get(job.method)
     try:
         base = w.episode(job.scene_seed, job.task, job.index)
@@ -104,16 +121,30 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
     sim, geo = w.scene(job.scene_seed)
     ep, bias = job.variant(base)
     map_path = map_for(base, sim, opts.cache_dir or opts.out_dir / "maps")
+    stack_opts = StackOptions(
+        intent_bias_deg=bias,
+        structure_ids=tuple(w.scene_obj.structure_ids),
+        localize=opts.localizer,
+    )
     if opts.distributed:
         from evaluation.distributed import run_distributed
 
-        res = run_distributed(job, ep, base, map_path, bias, opts.max_steps, opts.out_dir / "logs")
+        res = run_distributed(
+            job,
+            ep,
+            base,
+            map_path,
+            stack_opts,
+            opts.max_steps,
+            opts.out_dir / "logs",
+            scene_version=opts.scene_version,
+        )
     else:
         stack = build_stack(
             method,
             map_path,
             base.goal_object,
-            StackOptions(intent_bias_deg=bias),
+            stack_opts,
             model=w.model(method.weights_path) if method.weights_path else None,
         )
         res = run_episode(
@@ -131,22 +162,36 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         out = opts.out_dir / "trajectories" / f"{job.key.replace('|', '_')}.png"
         out.parent.mkdir(parents=True, exist_ok=True)
         plot_trajectory(w.scene_obj, ep, res, out)
-    return {"key": job.key, **res.row(), "noise_deg": job.noise_deg}
+    row = {"key": job.key, **res.row(), "noise_deg": job.noise_deg}
+    if opts.scene_version != 1 or opts.localizer != "pose":  # rows of the first regime lack them
+        row |= {"scene_version": opts.scene_version, "localize": opts.localizer}
+    return row
 
 
 def _run_job_star(args: tuple[Job, BenchOptions]) -> dict:
     return run_job(*args)
 
 
-def done_keys(results: Path) -> set[str]:
+def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
+    """Keys already in `results`; refuses a file made with another scene version or
+    localiser (resuming would mix two regimes in one table)."""
     if not results.exists():
         return set()
     keys = set()
     for line in results.read_text().splitlines():
         try:
-            keys.add(json.loads(line)["key"])
+            row = json.loads(line)
+            keys.add(row["key"])
         except (json.JSONDecodeError, KeyError, TypeError):
             continue  # a line cut by an interrupted write: that job runs again
+        if opts is not None:
+            theirs = (row.get("scene_version", 1), row.get("localize", "pose"))
+            if theirs != (opts.scene_version, opts.localizer):
+                raise SystemExit(
+                    f"{results} holds rows of scene version {theirs[0]} / localiser "
+                    f"{theirs[1]}; this run is version {opts.scene_version} / "
+                    f"{opts.localizer}: use another --out"
+                )
     return keys
 
 
@@ -154,7 +199,7 @@ def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
     """Run every job not yet in out_dir/results.jsonl; returns that file."""
     opts.out_dir.mkdir(parents=True, exist_ok=True)
     results = opts.out_dir / "results.jsonl"
-    done = done_keys(results)
+    done = done_keys(results, opts)
     todo = sorted((j for j in jobs if j.key not in done), key=lambda j: (j.scene_seed, j.task))
     if done:
         print(

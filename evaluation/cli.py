@@ -29,6 +29,12 @@ def bench(
     trajectories: bool = typer.Option(False, help="write a top-down PNG per episode"),
     allow_train_seeds: bool = typer.Option(False, help="allow seeds < 100000 (training scenes)"),
     distributed: bool = typer.Option(False, help="through the real services over Zenoh (slow)"),
+    scene_version: int = typer.Option(
+        1, min=1, max=2, help="scene generator: 1 (the committed results) or 2 (HM3D-like)"
+    ),
+    localize: str = typer.Option(
+        "", help="GT localiser position|pose|shared (default: pose on version 1, else position)"
+    ),
 ) -> None:
     """Run the paper's experiments in lock-step, in-process; resumes an interrupted run."""
     from evaluation.bench import BenchOptions, run_bench
@@ -53,6 +59,8 @@ def bench(
             max_steps=max_steps,
             trajectories=trajectories,
             distributed=distributed,
+            scene_version=scene_version,
+            localize=localize or None,
         ),
     )
     from evaluation import report

@@ -19,13 +19,16 @@ from shared.service import ServiceConfig
 
 
 def episode_configs(
-    job: Job, map_path: Path, goal_object: int, bias_deg: float, max_steps: int
+    job: Job,
+    map_path: Path,
+    goal_object: int,
+    opts: StackOptions,
+    max_steps: int,
+    scene_version: int = 1,
 ) -> dict[str, ServiceConfig]:
     """The typed configs of this episode: those of the in-process stack plus the lock-step
     simulator service waiting for the reset."""
-    cfgs = service_configs(
-        method_registry.get(job.method), map_path, goal_object, StackOptions(bias_deg)
-    )
+    cfgs = service_configs(method_registry.get(job.method), map_path, goal_object, opts)
     cfgs["sim"] = sim_config(max_steps).model_copy(
         update={
             "scene_seed": job.scene_seed,
@@ -33,6 +36,7 @@ def episode_configs(
             "episode_index": job.index,
             "wait_for_reset": True,
             "resend_s": 30.0,  # a lost frame is re-sent; in lock-step nothing else is due
+            "scene_version": scene_version,
         }
     )
     return cfgs
@@ -43,13 +47,15 @@ def run_distributed(
     ep,
     base,
     map_path: Path,
-    bias_deg: float,
+    opts: StackOptions,
     max_steps: int,
     log_dir: Path,
     timeout_s: float = 600.0,
+    scene_version: int = 1,
 ) -> EpisodeResult:
     t0 = time.perf_counter()
-    cfgs = episode_configs(job, map_path, base.goal_object, bias_deg, max_steps)
+    cfgs = episode_configs(job, map_path, base.goal_object, opts, max_steps, scene_version)
+    bias_deg = opts.intent_bias_deg
     log_path = log_dir / f"{job.key.replace('|', '_')}.log"
     with StackSession(cfgs, log_path) as stack:
         offset = ep.heading_offset_deg if job.experiment == "opposite" else None

@@ -63,10 +63,17 @@ class EpisodeResult:
         return d
 
 
-def sim_config(max_steps: int = MAX_STEPS, rgb: bool = False) -> SimServiceConfig:
+def sim_config(
+    max_steps: int = MAX_STEPS, rgb: bool = False, scene_version: int = 1
+) -> SimServiceConfig:
     """The lock-step simulator service's settings for benchmark episodes."""
     return SimServiceConfig(
-        mode="lockstep", step_dt=CONTROL_DT, max_steps=max_steps, send_rgb=rgb, max_age_s=0.0
+        mode="lockstep",
+        step_dt=CONTROL_DT,
+        max_steps=max_steps,
+        send_rgb=rgb,
+        scene_version=scene_version,
+        max_age_s=0.0,
     )
 
 
@@ -74,7 +81,7 @@ def sim_logic_for(
     sim: Simulator, geo: Geodesic, max_steps: int = MAX_STEPS, rgb: bool = False
 ) -> SimLogic:
     """The sim service's own logic over an already built world (reused per scene)."""
-    return SimLogic(sim_config(max_steps, rgb), world=(sim, geo))
+    return SimLogic(sim_config(max_steps, rgb, sim.scene.version), world=(sim, geo))
 
 
 def run_episode(

@@ -19,7 +19,7 @@ from services.safety.logic import SafetyLogic
 from services.sim.episodes import Episode
 from services.sim.traversal import render_traversal
 from services.sim.world import Simulator
-from shared.conventions import MAP_SUFFIX
+from shared.conventions import MAP_SUFFIX, STRUCTURE_IDS
 from shared.inproc import InProcess
 from shared.mapfile import save_map
 from shared.service import ServiceConfig
@@ -29,16 +29,24 @@ from shared.service import ServiceConfig
 class StackOptions:
     intent_bias_deg: float = 0.0  # paper §IV-D intent noise: constant bias per episode
     threads: int = 1  # torch threads per worker (2 workers on 2 cores)
+    structure_ids: tuple[int, ...] = STRUCTURE_IDS  # the scene's non-object ids (its version's)
+    localize: str = "pose"  # perception's GT localiser: "position" (GT-PR) | "pose" | "shared"
 
 
 def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
-    """The episode's teach-run map, built from a rendered traversal on first use."""
-    path = cache_dir / f"{ep.scene_seed}-{ep.task}-{ep.index}{MAP_SUFFIX}"
+    """The episode's teach-run map, built from a rendered traversal on first use; the scene's
+    structure ids (its generator version's) are culled from the graph."""
+    version = sim.scene.version
+    tag = "" if version == 1 else f"v{version}-"  # version 1 names: the committed cache
+    path = cache_dir / f"{tag}{ep.scene_seed}-{ep.task}-{ep.index}{MAP_SUFFIX}"
     if not path.exists():
         cache_dir.mkdir(parents=True, exist_ok=True)
         trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
         tmp = path.with_suffix(".tmp")
-        save_map(build_map(trav, source=f"episode {ep.episode_id}"), tmp)
+        topo = build_map(
+            trav, source=f"episode {ep.episode_id}", structure_ids=sim.scene.structure_ids
+        )
+        save_map(topo, tmp)
         tmp.replace(path)  # atomic: parallel workers never read half a map
     return path
 
@@ -53,7 +61,12 @@ def service_configs(
     common = {"max_age_s": 0.0} if lockstep else {}
     timeouts = {"depth_timeout_s": 30.0, "waypoint_timeout_s": 30.0} if lockstep else {}
     return {
-        "perception": PerceptionConfig(map_path=str(map_path), **common),
+        "perception": PerceptionConfig(
+            map_path=str(map_path),
+            structure_ids=list(opts.structure_ids),
+            localize=opts.localize,
+            **common,
+        ),
         "planner": PlannerConfig(
             map_path=str(map_path),
             goal_object=goal_object,

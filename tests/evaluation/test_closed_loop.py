@@ -125,7 +125,7 @@ def test_four_episode_smoke_of_every_method(method, tmp_path_factory, worker, mo
 @pytest.mark.parametrize("method,seed", [("robohop", 100002), ("intentreact", 100003)])
 def test_in_process_and_distributed_trajectories_are_identical(method, seed, tmp_path):
     from evaluation.distributed import run_distributed
-    from evaluation.stack import build_stack, map_for
+    from evaluation.stack import StackOptions, build_stack, map_for
     from services.sim.episodes import make_episodes
     from services.sim.scene import generate_scene
 
@@ -143,7 +143,13 @@ def test_in_process_and_distributed_trajectories_are_identical(method, seed, tmp
     )
     sim.close()
     dist = run_distributed(
-        Job("main", method, seed, "imitate"), ep, ep, map_path, 0.0, 30, tmp_path / "logs"
+        Job("main", method, seed, "imitate"),
+        ep,
+        ep,
+        map_path,
+        StackOptions(),
+        30,
+        tmp_path / "logs",
     )
     a = np.array([r.pose for r in inproc.trajectory])
     b = np.array([r.pose for r in dist.trajectory])

@@ -1,0 +1,46 @@
+"""The benchmark on HM3D-like (version 2) scenes: maps keep walls, doors and frames as nodes,
+perception localises by position only, rows say which regime made them, and a results
+file of one regime is never resumed by the other."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from evaluation.bench import BenchOptions, _Worker, done_keys, run_job
+from evaluation.experiments import Job
+from shared.mapfile import load_map
+
+SEED = 100002
+
+
+@pytest.fixture(scope="module")
+def worker():
+    return _Worker(scene_version=2)
+
+
+def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
+    monkeypatch.setattr("evaluation.bench._W", worker)
+    opts = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=15)
+    rows = [run_job(Job("main", m, SEED, "imitate"), opts) for m in ("robohop", "intentreact")]
+    for r in rows:
+        assert "error" not in r, r
+        assert r["scene_version"] == 2 and r["localize"] == "position"
+        assert 1 <= r["steps"] <= 15
+    (map_path,) = (tmp_path / "maps").glob("v2-*.irmap")
+    topo = load_map(map_path)
+    scene = worker.scene_obj
+    assert scene.version == 2
+    building = {int(i) for i in topo.node_instance} & {b.id for b in scene.building}
+    assert len(building) >= 5, "wall segments / doors / frames should be map nodes in version 2"
+
+
+def test_results_of_another_regime_are_not_resumed(tmp_path):
+    results = tmp_path / "results.jsonl"
+    results.write_text(json.dumps({"key": "a", "scene_version": 2, "localize": "position"}) + "\n")
+    assert done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2)) == {"a"}
+    with pytest.raises(SystemExit, match="scene version 2 / localiser position"):
+        done_keys(results, BenchOptions(out_dir=tmp_path))
+    with pytest.raises(ValueError, match="localize='gps'"):
+        BenchOptions(out_dir=tmp_path, localize="gps")
