@@ -63,6 +63,8 @@ def bench(
         report.plot_opposite(rows, out / "opposite.png")
     if "noise" in exps:
         report.plot_noise(rows, out / "noise.png")
+    if "main" in exps or "opposite" in exps:
+        report.plot_paired(rows, out / "paired.png")
     typer.echo((out / "tables.md").read_text())
 
 

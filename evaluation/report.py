@@ -1,6 +1,7 @@
 """Benchmark report: per-episode JSONL rows (EpisodeResult.row()) -> tables.md laid out like
-the paper's tables, the Opposite figure and the intent-noise figure. Metrics come from
-evaluation.metrics; this module only groups rows and formats numbers."""
+the paper's tables, the Opposite figure, the intent-noise figure and the paired-difference
+figure. Metrics come from evaluation.metrics and their intervals from evaluation.stats; this
+module only groups rows and formats numbers."""
 
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from evaluation.experiments import (  # noqa: E402
     OPPOSITE_DEG,
 )
 from evaluation.metrics import Summary, summarize  # noqa: E402
+from evaluation.stats import PairedDifference, estimate, paired_difference  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -32,6 +34,12 @@ REQUIRED += ("initial_distance", "final_distance")
 TASK_TITLES = {"imitate": "Imitate", "alt_goal": "Alt Goal", "shortcut": "Shortcut"}
 TASK_TITLES["reverse"] = "Reverse"
 ABLATION_LABELS = {"base": "base (ObjectReact)", "intentreact": "both (IntentReact)"}
+OURS = "intentreact"
+BASELINES = tuple(m for m in MAIN_METHODS if m != OURS)
+CI_NOTE = (
+    "95% percentile bootstrap over episodes (2000 resamples, seed 0); [x, x] means the "
+    "episodes did not vary, not that the value is certain."
+)
 
 # Grouping keys that are not plain row fields. The opposite sign is drawn per episode, so the
 # offset groups by magnitude; the noise alpha is not in EpisodeResult, the bench adds it.
@@ -72,15 +80,20 @@ def _value(row: dict, key: str) -> object:
     return DERIVED[key](row) if key in DERIVED else row.get(key)
 
 
+def group_rows(rows: Iterable[dict], by: tuple[str, ...]) -> dict[tuple, list[dict]]:
+    """Rows per group; keys are tuples of the `by` values (or DERIVED 'offset'/'alpha')."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(tuple(_value(r, k) for k in by), []).append(r)
+    return groups
+
+
 def summarize_rows(
     rows: Iterable[dict], by: tuple[str, ...] = ("experiment", "method", "task")
 ) -> dict[tuple, Summary]:
     """Summary per group; keys are tuples of the `by` values (or DERIVED 'offset'/'alpha')."""
-    groups: dict[tuple, list[dict]] = {}
-    for r in rows:
-        groups.setdefault(tuple(_value(r, k) for k in by), []).append(r)
     out: dict[tuple, Summary] = {}
-    for key, g in groups.items():
+    for key, g in group_rows(rows, by).items():
         col = {k: [r[k] for r in g] for k in REQUIRED[3:]}
         try:
             out[key] = summarize(
@@ -139,6 +152,100 @@ def _noise(rows: list[dict]) -> dict[tuple, Summary]:
     return summarize_rows([r for r in noise if r.get("noise_deg") is not None], ("alpha",))
 
 
+def _ci(rows: list[dict] | None, metrics: tuple[str, ...]) -> str:
+    """'58.3 [41.7, 75.0] / 51.4 [36.9, 65.9]': each metric in % with its 95% interval."""
+    cells = [estimate(rows, m) for m in metrics] if rows else []
+    return (
+        " / ".join(
+            f"{_pct(e.mean)} [{_pct(e.low)}, {_pct(e.high)}]" for e in cells if e is not None
+        )
+        or DASH
+    )
+
+
+def _ci_table(
+    rows: list[dict],
+    by: str,
+    columns: tuple[object, ...],
+    header: list[str],
+    metrics: tuple[str, ...],
+) -> list[str]:
+    """Intervals of `metrics` per method (rows) and `by` value (columns), under a main table."""
+    groups = group_rows(rows, ("method", by))
+    names = " / ".join(m.upper() for m in metrics)
+    md = ["", f"Intervals: {names} (%) [95%]. " + CI_NOTE, ""]
+    body = [[m] + [_ci(groups.get((m, c)), metrics) for c in columns] for m in MAIN_METHODS]
+    return md + _table(header, body)
+
+
+# (experiment, task or offset magnitude, baseline) -> the paired difference, or the reason
+# there is none (episode sets differ); absent where a method has no rows there
+Paired = dict[tuple[str, object, str], PairedDifference | str]
+
+
+def _compared(rows: list[dict]) -> dict[tuple[str, str, object], list[dict]]:
+    """Rows of the compared experiments per (experiment, method, task | offset magnitude)."""
+    out = group_rows(
+        [r for r in rows if r["experiment"] == "main"], ("experiment", "method", "task")
+    )
+    opp = [r for r in rows if r["experiment"] == "opposite"]
+    return out | group_rows(opp, ("experiment", "method", "offset"))
+
+
+def paired_differences(rows: list[dict], metric: str, intersect: bool = False) -> Paired:
+    """IntentReact − each baseline in `metric` per main task and per Opposite offset, over
+    the episodes both ran (evaluation.stats.paired_difference)."""
+    cells = _compared(rows)
+    out: Paired = {}
+    for (exp, method, group), ours in cells.items():
+        if method != OURS:
+            continue
+        for b in BASELINES:
+            if (exp, b, group) not in cells:
+                continue
+            try:
+                out[exp, group, b] = paired_difference(
+                    ours, cells[exp, b, group], metric, intersect=intersect
+                )
+            except ValueError as exc:
+                out[exp, group, b] = str(exc)
+    return out
+
+
+def _diff(d: PairedDifference | str | None, mean: bool = True) -> str:
+    """'+11.7 [-5.6, +28.9]' in points, ' *' when the interval excludes 0; '– †' where the
+    comparison was refused (its reason is a † note)."""
+    if not isinstance(d, PairedDifference):
+        return DASH if d is None else f"{DASH} †"
+    ci = f"[{100 * d.low:+.1f}, {100 * d.high:+.1f}]"
+    if not mean:
+        return ci
+    return f"{100 * d.mean:+.1f} {ci}" + (" *" if d.excludes_zero else "")
+
+
+def _paired_section(
+    exp: str, groups: list[tuple[object, str]], sr: Paired, spl: Paired
+) -> list[str]:
+    """Table IntentReact − baseline per group with N, then a † note per refused comparison."""
+    body, notes = [], []
+    for g, title in groups:
+        for b in BASELINES:
+            d_sr, d_spl = sr.get((exp, g, b)), spl.get((exp, g, b))
+            if isinstance(d_spl, str):
+                notes.append(f"† {title}, {OURS} vs {b}: {d_spl}")
+            n = DASH
+            if isinstance(d_spl, PairedDifference):
+                n = str(d_spl.n) + (f" ({d_spl.unpaired} unpaired)" if d_spl.unpaired else "")
+            body.append([title, b, n, _diff(d_sr), _diff(d_spl)])
+    md = [
+        f"Paired difference {OURS} − baseline over the same episodes, in points; "
+        "* = the 95% interval excludes 0.",
+        "",
+    ]
+    md += _table(["", "baseline", "N", "Δ SR [95%]", "Δ SPL [95%]"], body)
+    return md + ([""] + notes if notes else [])
+
+
 def _delta(a: Summary | None, b: Summary | None) -> float | None:
     return None if a is None or b is None else 100.0 * (a.spl - b.spl)
 
@@ -160,8 +267,12 @@ def headline(rows: list[dict]) -> list[tuple[str, float | None, float]]:
     return out + [("Opposite 180°", o180, 10.0)]
 
 
-def write_tables(rows: list[dict], out_md: str | Path) -> Path:
-    """tables.md: headline, main (Table I), Opposite, intent noise (Table II), ablation."""
+def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) -> Path:
+    """tables.md: headline, main (Table I), Opposite, intent noise (Table II), ablation; the
+    main and Opposite tables with intervals and paired differences. A comparison whose two
+    episode sets differ is left out and named (†) unless `intersect`: then it pairs the
+    common episodes and says how many were unpaired."""
+    sr, spl = paired_differences(rows, "sr", intersect), paired_differences(rows, "spl", intersect)
     md = [
         "# IntentReact closed-loop benchmark",
         "",
@@ -169,10 +280,14 @@ def write_tables(rows: list[dict], out_md: str | Path) -> Path:
         "",
     ]
     body = []
-    for name, d, need in headline(rows):
+    paired = [spl.get(("main", t, "objectreact")) for t in MAIN_TASKS]
+    paired.append(spl.get(("opposite", 180, "objectreact")))
+    for (name, d, need), p in zip(headline(rows), paired, strict=True):
         verdict = DASH if d is None else ("met" if d >= need else "NOT met")
-        body.append([name, DASH if d is None else f"{d:+.1f}", f"≥ {need:+.0f}", verdict])
-    md += _table(["setting", "Δ SPL (points)", "required", "verdict"], body)
+        shown = DASH if d is None else f"{d:+.1f}"
+        body.append([name, shown, _diff(p, mean=False), f"≥ {need:+.0f}", verdict])
+    md += _table(["setting", "Δ SPL (points)", "paired 95%", "required", "verdict"], body)
+    md += ["", "The verdict compares the point estimate; the interval says how sure it is."]
 
     main = summarize_rows([r for r in rows if r["experiment"] == "main"], ("method", "task"))
     cells = {(m, t): main.get((m, t)) for m in MAIN_METHODS for t in MAIN_TASKS}
@@ -187,6 +302,10 @@ def write_tables(rows: list[dict], out_md: str | Path) -> Path:
         for m in MAIN_METHODS
     ]
     md += _table(["Method"] + [TASK_TITLES[t] for t in MAIN_TASKS], body)
+    main_rows = [r for r in rows if r["experiment"] == "main"]
+    header = ["Method"] + [TASK_TITLES[t] for t in MAIN_TASKS]
+    md += _ci_table(main_rows, "task", MAIN_TASKS, header, ("sr", "spl"))
+    md += [""] + _paired_section("main", [(t, TASK_TITLES[t]) for t in MAIN_TASKS], sr, spl)
 
     opp = _opposite(rows)
     md += ["", "## Opposite: initial heading offset", ""]
@@ -203,6 +322,10 @@ def write_tables(rows: list[dict], out_md: str | Path) -> Path:
             )
         body.append(row)
     md += _table(["Method"] + [f"{o}°" for o in OPPOSITE_DEG], body)
+    opp_rows = [r for r in rows if r["experiment"] == "opposite"]
+    header = ["Method"] + [f"{o}°" for o in OPPOSITE_DEG]
+    md += _ci_table(opp_rows, "offset", OPPOSITE_DEG, header, ("spl", "sspl"))
+    md += [""] + _paired_section("opposite", [(o, f"{o}°") for o in OPPOSITE_DEG], sr, spl)
 
     noise = _noise(rows)
     md += ["", "## Intent noise (IntentReact, constant bias ~ U[−α, α])", ""]
@@ -288,6 +411,36 @@ def plot_noise(rows: list[dict], out_png: str | Path) -> Path:
     )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    return _save(fig, out_png)
+
+
+def plot_paired(rows: list[dict], out_png: str | Path, intersect: bool = False) -> Path:
+    """Paired SPL difference IntentReact − baseline with its 95% interval: per main task and
+    per Opposite offset, one bar per baseline; comparisons with differing episodes are absent."""
+    spl = paired_differences(rows, "spl", intersect)
+    panels = [("main", [(t, TASK_TITLES[t]) for t in MAIN_TASKS], "Main")]
+    panels.append(("opposite", [(o, f"{o}°") for o in OPPOSITE_DEG], "Opposite"))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), dpi=110)
+    for ax, (exp, groups, title) in zip(axes, panels, strict=True):
+        for j, b in enumerate(BASELINES):
+            ys, xs, err = [], [], [[], []]
+            for i, (g, _) in enumerate(groups):
+                d = spl.get((exp, g, b))
+                if isinstance(d, PairedDifference):
+                    ys.append(i + (j - 1) * 0.22)
+                    xs.append(100 * d.mean)
+                    # a percentile interval need not contain the mean; errorbar wants >= 0
+                    err[0].append(max(0.0, 100 * (d.mean - d.low)))
+                    err[1].append(max(0.0, 100 * (d.high - d.mean)))
+            ax.errorbar(xs, ys, xerr=err, fmt="o", capsize=3, label=f"− {b}")
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_yticks(range(len(groups)), [name for _, name in groups])
+        ax.invert_yaxis()
+        ax.set(title=f"{title}: {OURS} − baseline", xlabel="Δ SPL (points), 95% interval")
+        ax.grid(alpha=0.3, axis="x")
+    axes[0].legend(fontsize=8)
+    ns = sorted({d.n for d in spl.values() if isinstance(d, PairedDifference)})
+    fig.suptitle(f"Paired SPL difference (N = {'/'.join(map(str, ns)) or 0} episode pairs)")
     return _save(fig, out_png)
 
 

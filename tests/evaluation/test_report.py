@@ -1,4 +1,5 @@
-"""Golden numbers for tables.md from hand-made rows, missing cells, SSPL drop, plots, JSONL."""
+"""Golden numbers for tables.md from hand-made rows, missing cells, SSPL drop, intervals and
+paired differences, plots, JSONL."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import dataclasses
 import json
 import logging
 import math
+import re
 
 import numpy as np
 import pytest
@@ -14,8 +16,10 @@ from evaluation.episode import EpisodeResult, StepRecord
 from evaluation.report import (
     headline,
     load_rows,
+    paired_differences,
     plot_noise,
     plot_opposite,
+    plot_paired,
     sspl_drop,
     summarize_rows,
     write_tables,
@@ -128,8 +132,62 @@ def test_tables_golden(rows, tmp_path):
     assert "| 10° | 50.0 | 50.0 | 50.0 | 0.50 |" in lines
     assert "| 5° | – | – | – | – |" in lines
     assert "| both (IntentReact) | 80.0 | 66.7 | 60.0 | 68.3 | 4.0 |" in lines
-    assert "| Imitate | +10.0 | ≥ +0 | met |" in lines
-    assert "| Shortcut | – | ≥ +10 | – |" in lines
+    # the fixture's methods ran different scenes: no paired interval, and the note says why
+    assert "| Imitate | +10.0 | – † | ≥ +0 | met |" in lines
+    assert "| Shortcut | – | – | ≥ +10 | – |" in lines
+    assert "| Imitate | objectreact | – | – † | – † |" in lines
+    note = next(ln for ln in lines if ln.startswith("† Imitate, intentreact vs objectreact:"))
+    assert re.search(r"3 only in a: (main\|\d+\|imitate\|0\|0\|0, ){2}main\|\d+\|imitate", note)
+    assert re.search(r"1 only in b: main\|\d+\|imitate\|0\|0\|0 ", note)
+    # per-cell intervals: a 3-episode resample repeats one episode with P = 1/27 > 2.5%, so
+    # the interval runs from the smallest to the largest episode (SSPL terms 0.8, 1, 0.25)
+    assert "| intentreact | 66.7 [0.0, 100.0] / 60.0 [0.0, 100.0] | – | – | – |" in lines
+    assert "| objectreact | 100.0 [100.0, 100.0] / 50.0 [50.0, 50.0] | – | – | – |" in lines
+    assert (
+        "| objectreact | 60.0 [0.0, 100.0] / 68.3 [25.0, 100.0] | – | – | – | 0.0 [0.0, 0.0] / 20.0 [20.0, 20.0] |"
+        in lines
+    )
+
+
+def paired_rows() -> list[dict]:
+    """Main Imitate on scenes 1-3 and Opposite 180° (both signs) on scenes 4-5, every method
+    on the same episodes: intentreact always succeeds, robohop never, tango on scene 1 only,
+    objectreact exactly like intentreact."""
+    out = []
+    for m, wins in (("intentreact", 5), ("robohop", 0), ("tango", 1), ("objectreact", 5)):
+        for i, seed in enumerate((1, 2, 3)):
+            out.append(row("main", m, ok=i < wins, dt=0 if i < wins else 10, scene_seed=seed))
+        for seed, sign in ((4, 1), (5, -1)):
+            ok = wins == 5
+            out.append(
+                row("opposite", m, ok=ok, dt=0 if ok else 10, offset=sign * 180.0, scene_seed=seed)
+            )
+    return out
+
+
+def test_paired_tables_golden(tmp_path):
+    lines = write_tables(paired_rows(), tmp_path / "t.md").read_text().splitlines()
+    assert (
+        "| Imitate | robohop | 3 | +100.0 [+100.0, +100.0] * | +100.0 [+100.0, +100.0] * |" in lines
+    )
+    # differences [0, 1, 1]: resample means 0..1 in thirds, P(0) = 1/27 > 2.5%, so 0 is inside
+    assert "| Imitate | tango | 3 | +66.7 [+0.0, +100.0] | +66.7 [+0.0, +100.0] |" in lines
+    assert "| Imitate | objectreact | 3 | +0.0 [+0.0, +0.0] | +0.0 [+0.0, +0.0] |" in lines
+    assert "| Alt Goal | robohop | – | – | – |" in lines  # no rows: a dash, no note
+    assert "| 180° | robohop | 2 | +100.0 [+100.0, +100.0] * | +100.0 [+100.0, +100.0] * |" in lines
+    assert "| Imitate | +0.0 | [+0.0, +0.0] | ≥ +0 | met |" in lines
+    assert "| Opposite 180° | +0.0 | [+0.0, +0.0] | ≥ +10 | NOT met |" in lines
+    assert not any(ln.startswith("†") for ln in lines)
+
+
+def test_paired_mismatch_refused_or_intersected(tmp_path):
+    rows = paired_rows() + [row("main", "intentreact", ok=True, scene_seed=9)]
+    refused = paired_differences(rows, "spl")[("main", "imitate", "tango")]
+    assert isinstance(refused, str) and "1 only in a: main|9|imitate|0|0|0" in refused
+    md = write_tables(rows, tmp_path / "t.md", intersect=True).read_text()
+    assert (
+        "| Imitate | tango | 3 (1 unpaired) | +66.7 [+0.0, +100.0] | +66.7 [+0.0, +100.0] |" in md
+    )
 
 
 def test_headline_opposite_180(rows):
@@ -142,6 +200,7 @@ def test_empty_rows_do_not_crash(tmp_path):
     md = write_tables([], tmp_path / "t.md").read_text()
     assert "N = 0 episodes (no results)." in md
     assert plot_opposite([], tmp_path / "o.png").stat().st_size > 0
+    assert plot_paired([], tmp_path / "p.png").stat().st_size > 0
 
 
 def test_plots_write_pngs(rows, tmp_path):
@@ -153,6 +212,7 @@ def test_plots_write_pngs(rows, tmp_path):
     for f in (
         plot_opposite(rows, tmp_path / "opposite.png"),
         plot_noise(rows, tmp_path / "noise.png"),
+        plot_paired(rows + paired_rows(), tmp_path / "paired.png"),
     ):
         data = f.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
