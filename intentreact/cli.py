@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib
 import json
 import time
+from pathlib import Path
 
 import typer
 
@@ -87,11 +88,19 @@ def up(
     port: int = typer.Option(7447, help="embedded router port on 127.0.0.1"),
     sim: bool = typer.Option(True, help="also start the simulator (compose profile 'sim')"),
     no_router: bool = typer.Option(False, help="connect to a router that is already running"),
+    compose: Path = typer.Option(None, help="compose file (default: the repository's)"),
 ) -> None:
-    """Start the embedded router and every service of docker-compose.yml; Ctrl-C stops all."""
-    from shared.launcher import Launcher
+    """Start the embedded router and every service of docker-compose.yml; a service that
+    exits is restarted with backoff (1 s doubling to 30 s) while the others keep running;
+    Ctrl-C stops all."""
+    from shared.launcher import COMPOSE, Launcher
 
-    launcher = Launcher(port=port, profiles=("sim",) if sim else (), with_router=not no_router)
+    launcher = Launcher(
+        port=port,
+        profiles=("sim",) if sim else (),
+        with_router=not no_router,
+        compose=compose or COMPOSE,
+    )
     launcher.start()
     raise typer.Exit(launcher.wait())
 
@@ -123,14 +132,18 @@ def status(
                 latest[msg.service] = msg
         if not alive:
             typer.echo(f"no live services for robot {robot_id!r} at {connect}")
-        for name in sorted(set(alive) | set(latest)):
+        launcher = latest.pop("launcher", None)
+        supervised = launcher.extra if launcher is not None else {}
+        for name in sorted(set(alive) | set(latest) | (set(supervised) - {"router"})):
             st = latest.get(name)
             state = "alive" if name in alive else "GONE"
+            sup = supervised.get(name)
+            restarts = f" restarts={sup['restarts']} last_exit={sup['last_exit']}" if sup else ""
             if st is None:
-                typer.echo(f"{name:<11} {state:<6} (no stats yet)")
+                typer.echo(f"{name:<11} {state:<6}{restarts} (no stats yet)")
             else:
                 typer.echo(
-                    f"{name:<11} {state:<6} recv={st.received} pub={st.published} "
+                    f"{name:<11} {state:<6}{restarts} recv={st.received} pub={st.published} "
                     f"rejected={json.dumps(st.rejected)} p50={st.latency_ms_p50:.2f}ms "
                     f"p99={st.latency_ms_p99:.2f}ms {json.dumps(st.extra) if st.extra else ''}"
                 )

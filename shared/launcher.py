@@ -1,6 +1,10 @@
 """`intentreact up`: the embedded router plus every service of docker-compose.yml, each its
 own OS process, logs prefixed and interleaved, all stopped cleanly on Ctrl-C. The list of
-services, their commands and environment come from docker-compose.yml so the two cannot drift."""
+services, their commands and environment come from docker-compose.yml so the two cannot drift.
+
+Like compose's `restart: unless-stopped`, a service that exits is restarted with a backoff
+(1 s, doubling to 30 s; back to 1 s once it has stayed up for a minute) while the others keep
+running; `restarts` and `last_exit` per service are published as `stats/launcher`."""
 
 from __future__ import annotations
 
@@ -56,15 +60,6 @@ def compose_services(path: Path = COMPOSE, profiles: tuple[str, ...] = ()) -> li
     return out
 
 
-def free_port() -> int:
-    """A free TCP port on loopback for an embedded router."""
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def module_of(spec: ServiceSpec) -> str:
     """The Python module a compose command runs (`python -m MODULE`)."""
     cmd = spec.command
@@ -80,6 +75,26 @@ def _pump(name: str, stream, width: int, lock: threading.Lock, sink) -> None:
             sink.flush()
 
 
+BACKOFF_START_S = 1.0
+BACKOFF_MAX_S = 30.0
+STABLE_S = 60.0  # up this long after a restart: the next failure starts the backoff afresh
+
+
+@dataclass
+class Supervised:
+    """One child process and its restart bookkeeping."""
+
+    name: str
+    argv: list[str]
+    env: dict[str, str]
+    proc: subprocess.Popen | None = None
+    restarts: int = 0
+    last_exit: int | None = None
+    backoff_s: float = BACKOFF_START_S
+    restart_at: float | None = None  # monotonic time of the pending restart
+    started_at: float = 0.0
+
+
 class Launcher:
     def __init__(
         self,
@@ -88,20 +103,31 @@ class Launcher:
         env: dict[str, str] | None = None,
         with_router: bool = True,
         log_path: Path | None = None,
+        compose: Path = COMPOSE,
     ) -> None:
         """`log_path`: write the interleaved logs there instead of to stdout."""
         self.endpoint = f"tcp/127.0.0.1:{port}"
-        self.specs = compose_services(profiles=profiles)
+        self.specs = compose_services(compose, profiles=profiles)
         self.extra_env = env or {}
         self.with_router = with_router
-        self.procs: list[tuple[str, subprocess.Popen]] = []
+        self.children: list[Supervised] = []
+        self._width = max([len(s.name) for s in self.specs] + [8])
         self._lock = threading.Lock()
         self._sink = open(log_path, "a") if log_path else sys.stdout  # noqa: SIM115
 
-    def _spawn(self, name: str, argv: list[str], env: dict[str, str], width: int) -> None:
-        full_env = {**os.environ, **env, "PYTHONUNBUFFERED": "1"}
+    @property
+    def procs(self) -> list[tuple[str, subprocess.Popen]]:
+        return [(c.name, c.proc) for c in self.children if c.proc is not None]
+
+    def _say(self, text: str) -> None:
+        with self._lock:
+            self._sink.write(f"{'launcher':<{self._width}} | {text}\n")
+            self._sink.flush()
+
+    def _run(self, child: Supervised) -> None:
+        full_env = {**os.environ, **child.env, "PYTHONUNBUFFERED": "1"}
         p = subprocess.Popen(
-            argv,
+            child.argv,
             env=full_env,
             cwd=REPO,
             stdout=subprocess.PIPE,
@@ -110,30 +136,69 @@ class Launcher:
             start_new_session=True,
         )
         threading.Thread(
-            target=_pump, args=(name, p.stdout, width, self._lock, self._sink), daemon=True
+            target=_pump,
+            args=(child.name, p.stdout, self._width, self._lock, self._sink),
+            daemon=True,
         ).start()
-        self.procs.append((name, p))
+        child.proc, child.started_at, child.restart_at = p, time.monotonic(), None
 
     def start(self) -> None:
-        width = max([len(s.name) for s in self.specs] + [6])
         common = {"IR_CONNECT": json.dumps([self.endpoint])}
         if self.with_router:
-            self._spawn(
+            router = Supervised(
                 "router",
                 [sys.executable, "-m", "shared.router"],
                 {"IR_LISTEN": json.dumps([self.endpoint])},
-                width,
             )
+            self.children.append(router)
+            self._run(router)
         for s in self.specs:
             argv = (
                 [sys.executable, *s.command[1:]] if s.command[0].startswith("python") else s.command
             )
-            self._spawn(s.name, argv, {**s.env, **common, **self.extra_env}, width)
+            child = Supervised(s.name, argv, {**s.env, **common, **self.extra_env})
+            self.children.append(child)
+            self._run(child)
+
+    def supervise(self, now: float | None = None) -> None:
+        """Notice exits and run due restarts (one pass; `wait` calls it in its loop)."""
+        now = time.monotonic() if now is None else now
+        for c in self.children:
+            if c.restart_at is not None:
+                if now >= c.restart_at:
+                    c.restarts += 1
+                    self._say(f"restarting {c.name} (restart {c.restarts})")
+                    self._run(c)
+                continue
+            if c.proc is None or c.proc.poll() is None:
+                continue
+            c.last_exit = c.proc.returncode
+            if now - c.started_at >= STABLE_S:
+                c.backoff_s = BACKOFF_START_S
+            c.restart_at = now + c.backoff_s
+            self._say(
+                f"{c.name} exited with code {c.last_exit}; restart in {c.backoff_s:g} s "
+                "(the others keep running)"
+            )
+            c.backoff_s = min(2 * c.backoff_s, BACKOFF_MAX_S)
+
+    def status(self) -> dict:
+        """Per child: pid, alive, restarts, last exit code (the stats/launcher extra)."""
+        return {
+            c.name: {
+                "pid": c.proc.pid if c.proc else None,
+                "alive": c.proc is not None and c.proc.poll() is None and c.restart_at is None,
+                "restarts": c.restarts,
+                "last_exit": c.last_exit,
+            }
+            for c in self.children
+        }
 
     def stop(self, grace_s: float = 3.0) -> None:
-        for _name, p in reversed(self.procs):
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
+        for c in reversed(self.children):
+            c.restart_at = None
+            if c.proc is not None and c.proc.poll() is None:
+                os.killpg(c.proc.pid, signal.SIGINT)
         deadline = time.monotonic() + grace_s
         for _name, p in self.procs:
             try:
@@ -142,17 +207,51 @@ class Launcher:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
 
-    def wait(self) -> int:
-        """Block until Ctrl-C/SIGTERM or until a service exits; then stop all."""
+    def wait(self, stats_period_s: float = 1.0) -> int:
+        """Supervise until Ctrl-C/SIGTERM, publishing `stats/launcher`; then stop all."""
         stop = threading.Event()
         signal.signal(signal.SIGINT, lambda *_: stop.set())
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
-        rc = 0
-        while not stop.wait(0.2):
-            dead = [(n, p.returncode) for n, p in self.procs if p.poll() is not None]
-            if dead:
-                print(f"launcher: {dead[0][0]} exited with code {dead[0][1]}; stopping all")
-                rc = 1
-                break
-        self.stop()
-        return rc
+        publisher = _StatsPublisher(self.endpoint)
+        next_stats = time.monotonic()
+        try:
+            while not stop.wait(0.05):
+                self.supervise()
+                if time.monotonic() >= next_stats:
+                    next_stats = time.monotonic() + stats_period_s
+                    publisher.publish(self.status())
+        finally:
+            publisher.close()
+            self.stop()
+        return 0
+
+
+class _StatsPublisher:
+    """`stats/launcher` on the router the launcher runs; quiet until the router answers."""
+
+    def __init__(self, endpoint: str) -> None:
+        self.endpoint = endpoint
+        self.bus = None
+        self.started = time.time()
+
+    def publish(self, children: dict) -> None:
+        from shared import keys
+        from shared.bus import Bus, BusSettings
+        from shared.messages import ServiceStats
+
+        if self.bus is None:
+            try:
+                self.bus = Bus(BusSettings(connect=[self.endpoint], connect_timeout_ms=200))
+            except Exception:  # zenoh raises ZError while no router answers: try next period
+                return
+        now = time.time()
+        self.bus.publish(
+            keys.stats("launcher"),
+            ServiceStats(
+                stamp=now, service="launcher", uptime_s=now - self.started, extra=children
+            ),
+        )
+
+    def close(self) -> None:
+        if self.bus is not None:
+            self.bus.close()
