@@ -122,6 +122,7 @@ class Guidance(Message):
     remaining: float = 0.0
     goal_object: int = -1
     pose: Pose = (0.0, 0.0, 0.0)
+    plan_error: str = ""  # non-empty: no plan (no map / goal), what is missing and the fix
 
     @model_validator(mode="after")
     def _shapes(self) -> Guidance:
@@ -157,6 +158,7 @@ class Waypoints(Message):
     fallback: bool = False
     method: str = "intentreact"
     pose: Pose = (0.0, 0.0, 0.0)
+    hold: str = ""  # non-empty: hold the robot still (why; e.g. the planner has no plan)
 
     @model_validator(mode="after")
     def _shapes(self) -> Waypoints:

@@ -14,7 +14,7 @@ from services.controller.intents import IntentSelector
 from services.controller.methods import REGISTRY, Method, NetworkMethod
 from services.controller.model import WaypointNet
 from shared import keys
-from shared.conventions import COSTMAP_SHAPE
+from shared.conventions import COSTMAP_SHAPE, N_WAYPOINTS
 from shared.messages import CameraFrame, Guidance, Intent, IntentSelect, Message, Waypoints
 from shared.service import Logic, Reject
 
@@ -36,6 +36,7 @@ class ControllerLogic(Logic):
             cfg.weights if cfg.method == "network" else "-",
         )
         self.selector = IntentSelector(selected=cfg.default_source)
+        self.holds = 0  # guidance without a plan answered with a hold
         self.frame: CameraFrame | None = None
         self.inputs: dict[str, tuple[type[Message], str]] = {
             keys.GUIDANCE: (Guidance, "latest"),
@@ -77,6 +78,17 @@ class ControllerLogic(Logic):
             intent, source, fallback = r.vector, r.source, r.fallback
         else:  # baselines and ObjectReact weights: no intent is used, and the message says so
             intent, source, fallback = (0.0, 0.0), "none", False
+        if g.plan_error:  # no map or goal: nothing to steer by, so the robot holds still
+            self.holds += 1
+            return Waypoints(
+                **g.header(),
+                waypoints=np.zeros((N_WAYPOINTS, 4), np.float32),
+                intent=(0.0, 0.0),
+                intent_source="none",
+                method=self.method.name,
+                pose=g.pose,
+                hold=g.plan_error,
+            )
         wp = np.asarray(self.method.waypoints(g, intent, self.frame), np.float32)
         return Waypoints(
             **g.header(),
@@ -94,6 +106,7 @@ class ControllerLogic(Logic):
             "selected_source": self.selector.selected,
             "fallbacks": self.selector.fallbacks,
             "intent_used": dict(self.selector.used),
+            "holds": self.holds,
         }
         if isinstance(self.method, NetworkMethod):
             extra["costmap_ms_p50"] = (

@@ -29,6 +29,12 @@ from shared.topomap import MapError, TopoMap
 log = logging.getLogger("intentreact.planner")
 
 
+NO_MAP = (
+    "no map and goal: build a map (intentreact map build TRAVERSAL.npz -o map.irmap), then set "
+    "IR_PLANNER_MAP_PATH and IR_PLANNER_GOAL_OBJECT or send a Goal with map_path"
+)
+
+
 class PlannerLogic(Logic):
     outputs = {keys.GUIDANCE: Guidance, keys.intent("planner"): Intent, keys.intent("goal"): Intent}
 
@@ -130,6 +136,7 @@ class PlannerLogic(Logic):
             subgoal_from="none",
             goal_object=self.goal_object,
             pose=obj.pose,
+            plan_error=self.last_error or NO_MAP,
         )
 
     def guide(self, obj: PerceptionObjects) -> list[tuple[str, Message]]:

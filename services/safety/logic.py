@@ -8,6 +8,7 @@ taken as the robot pose (camera on the robot's vertical axis)."""
 
 from __future__ import annotations
 
+import logging
 from collections import Counter
 
 import numpy as np
@@ -23,6 +24,7 @@ from shared.messages import CameraFrame, Message, VelocityCommand, Waypoints
 from shared.service import Logic
 
 Out = list[tuple[str, Message]]
+log = logging.getLogger("intentreact.safety")
 
 
 class SafetyLogic(Logic):
@@ -62,6 +64,7 @@ class SafetyLogic(Logic):
         self._waypoints: Waypoints | None = None
         self._waypoints_at: float | None = None
         self._controller_alive = True  # the runtime's watch delivers the current state first
+        self.hold = ""  # why the robot is held still (no plan), logged once per reason
         self._previous = (0.0, 0.0)
         self._spun = 0.0  # radians turned on the spot since the robot last translated
         self._last_stamp: float | None = None
@@ -97,7 +100,11 @@ class SafetyLogic(Logic):
         return []
 
     def stats_extra(self) -> dict:
-        return {"reasons": dict(self.reasons), "memory_points": len(self.memory)}
+        return {
+            "reasons": dict(self.reasons),
+            "memory_points": len(self.memory),
+            "hold": self.hold,
+        }
 
     # --- decisions ----------------------------------------------------------------------
     def _stale_reason(self, now: float) -> str:
@@ -114,6 +121,12 @@ class SafetyLogic(Logic):
         if reason:
             return self._stop(reason, now)
         wp = self._waypoints
+        if wp.hold:
+            if wp.hold != self.hold:
+                log.warning("service=safety holding the robot: %s", wp.hold)
+            self.hold = wp.hold
+            return self._stop("no_plan", now)
+        self.hold = ""
         row = wp.waypoints[self.cfg.waypoint_index]
         raw = (float(row[0]), float(row[1]))
         if not self.cfg.refine:
