@@ -11,7 +11,7 @@ import msgpack
 import numpy as np
 from pydantic import ValidationError
 
-from shared.messages import REGISTRY, SCHEMA_VERSION, Message
+from shared.messages import REGISTRY, Message
 
 ARRAY_EXT = 42
 MAX_BYTES = 32 * 1024 * 1024  # a 320x240 RGB-D-instance frame is ~0.8 MB
@@ -75,6 +75,7 @@ def encode(msg: Message, max_bytes: int = MAX_BYTES) -> bytes:
         v = values[name]
         fields[name] = enc.array(v) if type(v) is np.ndarray else v
     fields["schema"] = msg.schema_name
+    fields["schema_version"] = list(msg.schema_version)
     try:
         head = msgpack.packb(fields, default=enc.default, use_bin_type=True)
     except CodecError:
@@ -132,6 +133,30 @@ def _array_hook(buf: memoryview) -> Any:
     return hook
 
 
+def _check_version(obj: dict, cls: type[Message]) -> None:
+    """The compatibility rule (shared.messages): same major, any minor; fields of a newer
+    minor that this build does not know are dropped, so an older reader keeps working."""
+    name, (major, minor) = cls.schema_name, cls.schema_version
+    version = obj.pop("schema_version", None)
+    if not (
+        isinstance(version, list)
+        and len(version) == 2
+        and all(type(v) is int and v >= 0 for v in version)
+    ):
+        raise CodecError("version", f"{name}: schema_version {version!r} is not [major, minor]")
+    if version[0] != major:
+        older = "reader" if version[0] > major else "writer"
+        raise CodecError(
+            "version",
+            f"{name} {version[0]}.{version[1]} cannot be read as this build's {name} "
+            f"{major}.{minor}: the major versions differ (a breaking change); upgrade the "
+            f"older {older}",
+        )
+    if version[1] > minor:
+        for key in set(obj) - set(cls.model_fields):
+            del obj[key]
+
+
 def decode(
     data: bytes | bytearray | memoryview,
     expected: type[Message] | None = None,
@@ -165,11 +190,7 @@ def decode(
         raise CodecError("schema", f"unknown schema {name!r}")
     if expected is not None and cls is not expected:
         raise CodecError("schema", f"got {name}, expected {expected.schema_name}")
-    version = obj.get("schema_version")
-    if version != SCHEMA_VERSION:
-        raise CodecError(
-            "version", f"{name} version {version!r}, this build speaks {SCHEMA_VERSION}"
-        )
+    _check_version(obj, cls)
     try:
         return cls.model_validate(obj)
     except ValidationError as e:

@@ -13,7 +13,12 @@ from typing import Annotated, Any, ClassVar, Literal
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 
-SCHEMA_VERSION = 1
+# Every message class has its own (major, minor) schema version. Compatibility rule: a minor
+# bump only adds optional fields (with defaults); a reader accepts any minor of its major,
+# ignoring fields newer than it knows and defaulting fields an older writer lacks. Anything
+# else (a field removed, renamed or retyped) is a major bump, and a reader refuses a message
+# of another major with an error naming both versions.
+DEFAULT_SCHEMA = (1, 0)
 
 Vec2 = tuple[float, float]
 Pose = tuple[float, float, float]  # x, y, yaw (world, metres / radians)
@@ -54,8 +59,8 @@ class Message(BaseModel):
 
     model_config = ConfigDict(arbitrary_types_allowed=True, extra="forbid", frozen=False)
     schema_name: ClassVar[str] = ""
+    schema_version: ClassVar[tuple[int, int]] = DEFAULT_SCHEMA  # (major, minor), see above
 
-    schema_version: int = SCHEMA_VERSION
     robot_id: str = ""  # injected by the runtime on publish (Bus.publish, InProcess.publish)
     seq: int = 0
     stamp: float = Field(default_factory=time.time)
@@ -109,6 +114,7 @@ class PerceptionObjects(Message):
 
 
 class Guidance(Message):
+    schema_version: ClassVar[tuple[int, int]] = (1, 1)  # 1.1: plan_error
     instances: Array  # (h, w) int32 at costmap size
     instance_ids: list[int]
     distances: list[float]  # per instance; `outlier` when unmatched / unreachable
@@ -152,6 +158,7 @@ class Goal(Message):
 
 
 class Waypoints(Message):
+    schema_version: ClassVar[tuple[int, int]] = (1, 1)  # 1.1: hold
     waypoints: Array  # (N, 4) float32: x, y, cos, sin in the robot frame
     intent: Vec2 = (1.0, 0.0)
     intent_source: str = "none"

@@ -208,3 +208,51 @@ def test_nested_and_non_contiguous_arrays():
     with pytest.raises(codec.CodecError) as e:
         codec.encode(m.ServiceStats(service="x", extra={"a": np.zeros(2, np.complex64)}))
     assert e.value.kind == "array"
+
+
+def _with(payload: bytes, drop: tuple[str, ...] = (), **changes) -> bytes:
+    """`payload` with header fields changed or dropped, as another build's writer sends it
+    (array records are kept as they are)."""
+    n = int.from_bytes(payload[:4], "little")
+    head = msgpack.unpackb(payload[4 : 4 + n], ext_hook=msgpack.ExtType)
+    head.update(changes)
+    for key in drop:
+        del head[key]
+    b = msgpack.packb(head)
+    return len(b).to_bytes(4, "little") + b + payload[4 + n :]
+
+
+def test_an_older_reader_accepts_a_newer_minor_and_ignores_its_fields():
+    newer = _with(
+        codec.encode(m.IntentSelect(source="x", robot_id="r")),
+        schema_version=[1, 3],
+        priority=7,  # a field a later 1.x adds
+    )
+    out = codec.decode(newer)
+    assert out.source == "x" and not hasattr(out, "priority")
+
+
+def test_a_newer_reader_defaults_what_an_older_minor_lacks():
+    g = m.Guidance(
+        instances=np.zeros((60, 80), np.int32), instance_ids=[], distances=[], outlier=1.0
+    )
+    assert m.Guidance.schema_version == (1, 1)
+    # written by a 1.0 build, before plan_error existed
+    older = _with(codec.encode(g), drop=("plan_error",), schema_version=[1, 0])
+    out = codec.decode(older)
+    assert isinstance(out, m.Guidance) and out.plan_error == ""
+    assert out.instances.shape == (60, 80)
+
+
+def test_unknown_fields_of_the_same_minor_are_still_refused():
+    same = _with(codec.encode(m.IntentSelect(source="x")), priority=7)
+    assert _kind(same) == "validation"
+
+
+def test_a_breaking_change_names_both_versions():
+    newer_major = _with(codec.encode(m.IntentSelect(source="x")), schema_version=[2, 0])
+    with pytest.raises(codec.CodecError) as e:
+        codec.decode(newer_major)
+    assert e.value.kind == "version"
+    assert "IntentSelect 2.0" in str(e.value) and "IntentSelect 1.0" in str(e.value)
+    assert "upgrade the older reader" in str(e.value)
