@@ -104,9 +104,17 @@ class Record:
 
 
 class Sink(Protocol):
-    def wants(self, topic: str) -> bool: ...
+    def wants(self, topic: str) -> bool:
+        """Whether anything takes `topic` now (else it is not drawn at all)."""
+        ...
 
     def log(self, records: list[Record]) -> None: ...
+
+    def fresh(self) -> set[str]:
+        """Topics subscribed to since the last call (their rarely sent state is re-sent)."""
+        ...
+
+    def stats(self) -> dict: ...
 
 
 class ListSink:
@@ -120,6 +128,12 @@ class ListSink:
 
     def log(self, records: list[Record]) -> None:
         self.records.extend(records)
+
+    def fresh(self) -> set[str]:
+        return set()
+
+    def stats(self) -> dict:
+        return {}
 
     def topics(self) -> set[str]:
         return {r.topic for r in self.records}
@@ -163,7 +177,7 @@ class VizLogic(Logic):
             keys.SIM_TRUTH: (SimTruth, "latest"),
             keys.GOAL: (Goal, "fifo"),
         }
-        self.tick_hz = 1.0  # re-sends the graph every graph_period_s for late viewers
+        self.tick_hz = 2.0  # re-sends the graph to new viewers and every graph_period_s
         self.throttle = Throttle(cfg.max_hz, cfg.repeat_hz)
         self.geometry = draw.BevGeometry(cfg.bev_forward, cfg.bev_behind, cfg.bev_lateral)
         self.published: Counter[str] = Counter()
@@ -191,7 +205,11 @@ class VizLogic(Logic):
         return []
 
     def tick(self, now: float) -> list:
-        if self.graph is not None and now - self._graph_sent >= self.cfg.graph_period_s:
+        # The graph is sent when it changes; a viewer that subscribes later gets it here.
+        new_viewer = bool(self.sink.fresh() & {GRAPH, PATH})
+        if self.graph is not None and (
+            new_viewer or now - self._graph_sent >= self.cfg.graph_period_s
+        ):
             self.emit(self._graph_records(now, now))
         return []
 
@@ -202,6 +220,7 @@ class VizLogic(Logic):
             "map": self.graph.path if self.graph else "",
             "map_error": self.map_error,
             "goal": self.goal_object,
+            **self.sink.stats(),
         }
 
     def emit(self, records: list[Record]) -> None:

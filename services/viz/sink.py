@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import threading
 import time
 from typing import Any
 
@@ -30,6 +31,30 @@ def mcap_file(template: str) -> str:
     return template.replace("{time}", time.strftime("%Y%m%d-%H%M%S"))
 
 
+class _Subscriptions:
+    """Server listener (SDK threads): which topics were subscribed to since last asked, and
+    how many subscriptions are open."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._fresh: set[str] = set()
+        self.open = 0
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        with self._lock:
+            self._fresh.add(channel.topic)
+            self.open += 1
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        with self._lock:
+            self.open = max(0, self.open - 1)
+
+    def take(self) -> set[str]:
+        with self._lock:
+            fresh, self._fresh = self._fresh, set()
+            return fresh
+
+
 class FoxgloveSink:
     """Channels for `topics`, the server (cfg.serve) and the MCAP writer (cfg.mcap_path).
     `wants` asks the SDK whether any sink (a subscribed viewer, the file) takes a topic."""
@@ -40,6 +65,7 @@ class FoxgloveSink:
         self.server: foxglove.WebSocketServer | None = None
         self.mcap: foxglove.MCAPWriter | None = None
         self.mcap_path = ""
+        self.subscriptions = _Subscriptions()
         try:
             if cfg.mcap_path:
                 self.mcap_path = mcap_file(cfg.mcap_path)
@@ -49,7 +75,11 @@ class FoxgloveSink:
                 log.info("service=viz mcap=%s recording", self.mcap_path)
             if cfg.serve:
                 self.server = foxglove.start_server(
-                    name=name, host=cfg.host, port=cfg.port, context=self.context
+                    name=name,
+                    host=cfg.host,
+                    port=cfg.port,
+                    context=self.context,
+                    server_listener=self.subscriptions,
                 )
                 log.info("service=viz foxglove=ws://%s:%d", cfg.host, self.server.port)
         except Exception:
@@ -66,6 +96,12 @@ class FoxgloveSink:
     def log(self, records: list[Record]) -> None:
         for r in records:
             self.channels[r.topic].log(r.message, log_time=r.log_time_ns)
+
+    def fresh(self) -> set[str]:
+        return self.subscriptions.take()
+
+    def stats(self) -> dict:
+        return {"subscriptions": self.subscriptions.open, "mcap": self.mcap_path}
 
     def close(self) -> None:
         """Finish the MCAP file (its index and summary are written on close), stop serving."""
