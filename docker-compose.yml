@@ -55,3 +55,17 @@ services:
       IR_CONNECT: '["tcp/router:7447"]'
       IR_ROBOT_ID: robot0
       IR_SIM_MODE: realtime
+
+  # Foxglove viewer (docs/viz.md): `docker compose --profile viz up viz`, then open
+  # ws://localhost:8765 in Foxglove. It listens on all interfaces inside the container;
+  # the port is published on the host's loopback only (the server has no authentication).
+  viz:
+    <<: *service
+    profiles: ["viz"]
+    command: ["python", "-m", "services.viz"]
+    ports: ["127.0.0.1:8765:8765"]
+    environment:
+      IR_CONNECT: '["tcp/router:7447"]'
+      IR_ROBOT_ID: robot0
+      IR_VIZ_HOST: 0.0.0.0
+      IR_VIZ_MAP_PATH: data/map.irmap

@@ -29,8 +29,8 @@ class VizConfig(ServiceConfig):
     # Object graph: from a Goal's map_path, else this file.
     map_path: str | None = None
     graph_period_s: float = Field(5.0, gt=0)  # graph re-sent this often for late viewers
-    # Throttling: one update per camera frame (new seq) and at most max_hz per input kind;
-    # repeats of one seq (the safety watchdog's stops) at most repeat_hz.
+    # Throttling: one update per camera frame (new seq), at most max_hz on average per input
+    # kind; repeats of one seq (the safety watchdog's stops) at most repeat_hz.
     max_hz: float = Field(10.0, gt=0)
     repeat_hz: float = Field(2.0, gt=0)
     trajectory_hz: float = Field(2.0, gt=0)

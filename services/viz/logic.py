@@ -4,7 +4,7 @@ a list in tests).
 
 Nothing goes back on the bus (`outputs` is empty). Inputs are all `latest` except the goal:
 a slow viewer shows the newest frame, never a backlog. Each input kind is shown once per
-camera frame (new `seq`) and at most `max_hz`; a repeated seq (the safety watchdog's stops
+camera frame (new `seq`) and at most `max_hz` on average; a repeated seq (the safety watchdog's stops
 reuse the last frame's seq) at most `repeat_hz`. Topics nobody subscribes to (and no MCAP
 file records) are not even drawn, so an idle viewer costs little more than decoding.
 """
@@ -143,22 +143,33 @@ class ListSink:
 
 
 class Throttle:
-    """Per input kind: pass a new seq at most every 1/max_hz s, the same seq again at most
-    every 1/repeat_hz s."""
+    """Per input kind: new seqs at most `max_hz` on average (a token bucket of two, so the
+    jitter of a camera running at exactly `max_hz` drops nothing), the same seq again at
+    most every 1/repeat_hz s."""
+
+    BURST = 2.0
 
     def __init__(self, max_hz: float, repeat_hz: float) -> None:
-        self.min_new, self.min_repeat = 1.0 / max_hz, 1.0 / repeat_hz
-        self.last: dict[str, tuple[int, float]] = {}
+        self.rate, self.min_repeat = max_hz, 1.0 / repeat_hz
+        self.last: dict[str, tuple[int, float]] = {}  # kind -> (seq, time) last passed
+        self.bucket: dict[str, tuple[float, float]] = {}  # kind -> (tokens, time)
         self.skipped: Counter[str] = Counter()
 
     def allow(self, kind: str, seq: int, now: float) -> bool:
         prev = self.last.get(kind)
-        if prev is not None:
-            gap = self.min_new if seq != prev[0] else self.min_repeat
+        if prev is not None and seq == prev[0]:
             # A clock step backwards (lock-step resets) must not freeze the view.
-            if 0.0 <= now - prev[1] < gap * 0.999:
+            if 0.0 <= now - prev[1] < self.min_repeat:
                 self.skipped[kind] += 1
                 return False
+        else:
+            tokens, t = self.bucket.get(kind, (self.BURST, now))
+            tokens = min(self.BURST, tokens + max(0.0, now - t) * self.rate)
+            if tokens < 1.0:
+                self.bucket[kind] = (tokens, now)
+                self.skipped[kind] += 1
+                return False
+            self.bucket[kind] = (tokens - 1.0, now)
         self.last[kind] = (seq, now)
         return True
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from shared.bev import FREE, INFLATED, OBSTACLE, UNKNOWN
@@ -82,16 +83,19 @@ def _instances(shape: tuple[int, int]) -> np.ndarray:
     return inst
 
 
-_RGB = np.ascontiguousarray(
-    np.stack(
-        np.broadcast_arrays(
-            np.linspace(0, 255, IMAGE_SHAPE[1], dtype=np.float32)[None, :],
-            np.linspace(0, 255, IMAGE_SHAPE[0], dtype=np.float32)[:, None],
-            np.float32(128),
-        ),
-        axis=-1,
-    ).astype(np.uint8)
-)
+def _texture(shape: tuple[int, int], seed: int = 0) -> np.ndarray:
+    """Colour gradients plus blurred noise: JPEG costs about what it costs on a rendered
+    room (a plain gradient would compress to almost nothing)."""
+    h, w = shape
+    rng = np.random.default_rng(seed)
+    u = np.linspace(0.0, 255.0, w, dtype=np.float32)[None, :, None]
+    v = np.linspace(0.0, 255.0, h, dtype=np.float32)[:, None, None]
+    base = np.concatenate(np.broadcast_arrays(u + 0 * v, v + 0 * u, 128 + 0 * u * v), axis=2)
+    noise = cv2.GaussianBlur(rng.normal(0.0, 60.0, (h, w, 3)).astype(np.float32), (5, 5), 1.5)
+    return np.ascontiguousarray(np.clip(base + noise, 0, 255).astype(np.uint8))
+
+
+_RGB = _texture(IMAGE_SHAPE)
 
 
 def frame(

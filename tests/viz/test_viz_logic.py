@@ -202,12 +202,20 @@ def test_throttle_one_update_per_frame_and_rate_caps():
     th = Throttle(max_hz=10.0, repeat_hz=2.0)
     assert th.allow("cmd", 1, 0.0)
     assert not th.allow("cmd", 1, 0.05)  # the same frame again (safety ticks at 20 Hz)
-    assert not th.allow("cmd", 2, 0.05)  # a new frame, but faster than 10 Hz
-    assert th.allow("cmd", 2, 0.1)
-    assert not th.allow("cmd", 2, 0.4)
-    assert th.allow("cmd", 2, 0.6)  # a repeated seq (watchdog stops) at 2 Hz
+    assert th.allow("cmd", 2, 0.05)  # a new frame a little early: jitter passes...
+    assert not th.allow("cmd", 3, 0.06)  # ...but not a burst faster than 10 Hz
+    assert th.allow("cmd", 3, 0.4)
+    assert not th.allow("cmd", 3, 0.6)  # a repeated seq (watchdog stops) at 2 Hz
+    assert th.allow("cmd", 3, 0.91)
     assert th.allow("frame", 7, 0.6)  # kinds are independent
     assert th.allow("cmd", 3, -5.0)  # a clock step back (lock-step reset) passes
+    # a camera at exactly the cap with +-40 % jitter loses no frame; one at twice it, half
+    th2 = Throttle(max_hz=10.0, repeat_hz=2.0)
+    times = 0.1 * np.arange(200) + np.where(np.arange(200) % 2, 0.04, -0.04)
+    assert all(th2.allow("frame", i, float(t)) for i, t in enumerate(times))
+    th3 = Throttle(max_hz=10.0, repeat_hz=2.0)
+    passed = sum(th3.allow("frame", i, 0.05 * i) for i in range(200))
+    assert 99 <= passed <= 102
 
 
 def test_topics_nobody_takes_are_not_drawn():
