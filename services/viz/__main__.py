@@ -3,6 +3,8 @@ Open ws://127.0.0.1:8765 in Foxglove (docs/viz.md)."""
 
 from __future__ import annotations
 
+import logging
+
 from services.viz.config import VizConfig
 from services.viz.logic import VizLogic
 from shared.service import run_service, setup_logging
@@ -21,7 +23,17 @@ def main() -> None:
 
     cfg, logic = build()
     setup_logging(cfg.log_level)
-    sink = FoxgloveSink(cfg, TOPICS)
+    try:
+        sink = FoxgloveSink(cfg, TOPICS)
+    except Exception as e:  # port taken, MCAP file exists or unwritable: say which, exit
+        logging.getLogger("intentreact.viz").error(
+            "service=viz cannot start: %s (host=%s port=%s mcap=%s)",
+            e,
+            cfg.host,
+            cfg.port,
+            cfg.mcap_path,
+        )
+        raise SystemExit(2) from e
     logic.sink = sink
     try:
         run_service("viz", cfg, logic)
