@@ -59,7 +59,10 @@ STATUS_SCHEMA: dict[str, Any] = {
     "properties": {
         "seq": {"type": "integer"},
         "stamp": {"type": "number"},
-        "age_ms": {"type": "number", "description": "capture to command arriving here"},
+        "age_ms": {
+            "type": ["number", "null"],
+            "description": "capture to command arriving here; null under simulated time",
+        },
         "v": {"type": "number"},
         "w": {"type": "number"},
         "stopped": {"type": "boolean"},
@@ -117,8 +120,24 @@ class Sink(Protocol):
     def stats(self) -> dict: ...
 
 
+class NullSink:
+    """Takes nothing: the logic as `build()` makes it, before the service attaches its sink."""
+
+    def wants(self, topic: str) -> bool:
+        return False
+
+    def log(self, records: list[Record]) -> None:
+        pass
+
+    def fresh(self) -> set[str]:
+        return set()
+
+    def stats(self) -> dict:
+        return {}
+
+
 class ListSink:
-    """Keeps every record; wants every topic (tests, the benchmark's reference)."""
+    """Keeps every record; wants every topic (tests)."""
 
     def __init__(self) -> None:
         self.records: list[Record] = []
@@ -179,7 +198,7 @@ class VizLogic(Logic):
 
     def __init__(self, cfg: VizConfig | None = None, sink: Sink | None = None) -> None:
         self.cfg = cfg = cfg or VizConfig()
-        self.sink: Sink = sink if sink is not None else ListSink()
+        self.sink: Sink = sink if sink is not None else NullSink()
         self.inputs = {
             keys.FRAME: (CameraFrame, "latest"),
             keys.GUIDANCE: (Guidance, "latest"),
@@ -349,7 +368,7 @@ class VizLogic(Logic):
         return {
             "seq": c.seq,
             "stamp": c.stamp,
-            "age_ms": round((now - c.stamp) * 1e3, 3),
+            "age_ms": round((now - c.stamp) * 1e3, 3) if c.stamp > _EPOCH_2001 else None,
             "v": c.v,
             "w": c.w,
             "stopped": c.stopped,
@@ -444,6 +463,10 @@ class VizLogic(Logic):
         )
         entity = scene.path_entity(t, self.graph.topo, self.path, goals, self.subgoal)
         return [Record(PATH, scene.scene(entity), _ns(now))]
+
+
+# Lock-step runs stamp frames with simulated seconds from 0: no wall-clock age to show.
+_EPOCH_2001 = 978_307_200.0
 
 
 def _ns(t: float) -> int:

@@ -150,6 +150,10 @@ def test_waypoints_intent_and_status():
     assert 2 * math.atan2(q.z, q.w) == pytest.approx(0.3)
     status = sink.last(STATUS)
     assert status["v"] == 0.4 and status["intent_source"] == "planner"
+    assert status["age_ms"] == 0.0  # fed at its own stamp
+    logic = VizLogic(VizConfig(), sink)
+    logic.handle(keys.CMD, syn.command(1, 9.75), 1e9 + 5)  # lock-step: simulated stamps
+    assert sink.last(STATUS)["age_ms"] is None
     assert status["intent_deg"] == pytest.approx(math.degrees(0.3))
 
 
