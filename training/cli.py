@@ -15,29 +15,80 @@ train_app = typer.Typer(
 app = train_app  # docs/architecture.md names a service's CLI `app`; the lead mounts it as `train`
 
 
+def _seeds(spec: str, hint: str) -> list[int]:
+    from shared.conventions import training_seeds
+
+    try:
+        return training_seeds(spec)
+    except ValueError as e:
+        raise typer.BadParameter(str(e), param_hint=hint) from e
+
+
+def _data_config(
+    scene_version: int,
+    routes: int | None,
+    states: int | None,
+    tasks: str | None,
+    localize: str | None,
+    mix: str | None,
+):
+    from training.data import data_config, parse_mix
+
+    try:
+        return data_config(
+            scene_version,
+            routes_per_scene=routes,
+            states_per_route=states,
+            tasks=tuple(t.strip() for t in tasks.split(",") if t.strip()) if tasks else None,
+            localize=localize,
+            state_mix=parse_mix(mix) if mix else None,
+        )
+    except ValueError as e:
+        raise typer.BadParameter(str(e)) from e
+
+
+SCENE_VERSION_HELP = "scene generator version (1: the shipped data; 2: HM3D-like scenes)"
+TASKS_HELP = "teach-route tasks, from imitate,alt_goal,shortcut,reverse (v1: imitate; v2: all)"
+LOCALIZE_HELP = "GT localiser: position | pose | shared (v1: pose; v2: position)"
+MIX_HELP = "state mix, e.g. route=0.5,doorway=0.2,near_wall=0.15,facing_away=0.15 (v1: route=1)"
+
+
 @train_app.command("data")
 def data_cmd(
     seeds: str = typer.Option("0-159", help="scene seeds, e.g. '0-159' or '0-9,20' (all < 100000)"),
     out: Path = typer.Option(
         Path("data/train"), "-o", "--out", help="directory for the .npz shards"
     ),
-    routes: int = typer.Option(2, help="teach routes (maps) per scene"),
-    states: int = typer.Option(100, help="sampled robot states per route"),
+    scene_version: int = typer.Option(1, help=SCENE_VERSION_HELP),
+    routes: int | None = typer.Option(None, help="teach routes per scene and task (v1: 2, v2: 1)"),
+    states: int | None = typer.Option(None, help="sampled states per route (v1: 100, v2: 60)"),
+    tasks: str | None = typer.Option(None, help=TASKS_HELP),
+    localize: str | None = typer.Option(None, help=LOCALIZE_HELP),
+    mix: str | None = typer.Option(None, help=MIX_HELP),
     workers: int = typer.Option(2, help="worker processes"),
 ) -> None:
     """Write one shard per scene; existing shards are kept, so a rerun resumes."""
-    from shared.conventions import training_seeds
-    from training.data import DataConfig, generate
+    from dataclasses import asdict
 
+    from training.data import generate
+
+    seed_list = _seeds(seeds, "--seeds")
+    cfg = _data_config(scene_version, routes, states, tasks, localize, mix)
     try:
-        seed_list = training_seeds(seeds)
-    except ValueError as e:
-        raise typer.BadParameter(str(e), param_hint="--seeds") from e
-    report = generate(
-        seed_list, out, DataConfig(routes_per_scene=routes, states_per_route=states), workers
-    )
+        report = generate(seed_list, out, cfg, workers)
+    except ValueError as e:  # the directory holds shards of another config
+        raise typer.BadParameter(str(e), param_hint="--out") from e
     (out / "data_report.json").write_text(
-        json.dumps({"seeds": seeds, "routes": routes, "states": states, **report}, indent=1)
+        json.dumps(
+            {
+                "seeds": seeds,
+                "routes": cfg.routes_per_scene,
+                "states": cfg.states_per_route,
+                "config": asdict(cfg),
+                **report,
+            },
+            indent=1,
+        )
     )
     typer.echo(json.dumps(report))
     if report["failed"]:
@@ -69,3 +120,74 @@ def run_cmd(
 
         typer.echo(f"wrote {write_readme(cfg.out_dir, cfg.data_dir)}")
     typer.echo(json.dumps(summary["results"], indent=1))
+
+
+@train_app.command("dagger")
+def dagger_cmd(
+    config: str = typer.Option("full", help="DAgger config: 'tiny' (smoke, < 1 min) or 'full'"),
+    seeds: str | None = typer.Option(None, help="training scenes (round-0 data and rollouts)"),
+    val_seeds: str | None = typer.Option(None, help="validation scenes, disjoint from --seeds"),
+    rounds: int | None = typer.Option(None, help="DAgger rounds after round 0 (>= 1)"),
+    data_dir: str | None = typer.Option(None, help="round-0 shards; on-policy shards go here too"),
+    out_dir: str | None = typer.Option(None, help="checkpoints per round, record and SR plot"),
+    round0_dir: str | None = typer.Option(
+        None, help="round-0 checkpoints (a `train run` out_dir); default: trained in out_dir/round0"
+    ),
+    rollout_scenes: int | None = typer.Option(None, help="training scenes rolled out per round"),
+    finetune_steps: int | None = typer.Option(None, help="fine-tuning steps per round"),
+    max_steps: int | None = typer.Option(None, help="episode step limit"),
+    scene_version: int | None = typer.Option(None, help=SCENE_VERSION_HELP + " (default 2)"),
+    routes: int | None = typer.Option(None, help="round-0 teach routes per scene and task"),
+    states: int | None = typer.Option(None, help="round-0 sampled states per route"),
+    tasks: str | None = typer.Option(None, help=TASKS_HELP),
+    localize: str | None = typer.Option(None, help=LOCALIZE_HELP),
+    mix: str | None = typer.Option(None, help=MIX_HELP),
+    workers: int | None = typer.Option(None, help="worker processes (data and rollouts)"),
+) -> None:
+    """Round 0 (expert data + staged training, when missing), R rounds of on-policy
+    aggregation with the safety layer, then the baseline and ablations on the same data."""
+    from dataclasses import replace
+
+    from training.dagger import get_config, run, sr_text
+
+    _seeds(seeds or "0", "--seeds")
+    _seeds(val_seeds or "0", "--val-seeds")
+    try:
+        cfg = get_config(
+            config,
+            seeds=seeds,
+            val_seeds=val_seeds,
+            rounds=rounds,
+            data_dir=data_dir,
+            out_dir=out_dir,
+            round0_dir=round0_dir,
+            rollout_scenes=rollout_scenes,
+            finetune_steps=finetune_steps,
+            max_steps=max_steps,
+            workers=workers,
+        )
+        d = cfg.data
+        if scene_version is not None and scene_version != d.scene_version:
+            d = _data_config(scene_version, None, None, None, None, None)
+        if any(x is not None for x in (routes, states, tasks, localize, mix)):
+            over = _data_config(d.scene_version, routes, states, tasks, localize, mix)
+            d = replace(
+                d,
+                **{
+                    k: getattr(over, k)
+                    for k, v in {
+                        "routes_per_scene": routes,
+                        "states_per_route": states,
+                        "tasks": tasks,
+                        "localize": localize,
+                        "state_mix": mix,
+                    }.items()
+                    if v is not None
+                },
+            )
+        cfg = replace(cfg, data=d)
+    except ValueError as e:
+        raise typer.BadParameter(str(e)) from e
+    record = run(cfg)
+    typer.echo(sr_text(record))
+    typer.echo(f"record: {Path(cfg.out_dir) / 'dagger_record.json'}")

@@ -8,7 +8,7 @@ gives exactly `costmap.build_costmap` for an id image.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +16,13 @@ import torch
 
 from services.controller import costmap as cm
 
-SHARD_VERSION = 1
+# 2: + instance_ids, kind, task (inspection: which ids the costmap shows, how a state was made)
+SHARD_VERSION = 2
+READABLE_VERSIONS = (1, 2)  # version 1 shards read with ids unknown (-1), kind "route", task 0
 MAX_INSTANCES = 64  # per image; more are dropped farthest-first when a sample is packed
+# how a state was made (Samples.kind indexes this); the first four are sampled by training.data,
+# "on_policy" states are those a controller visited in closed loop (training.dagger)
+STATE_KINDS = ("route", "doorway", "near_wall", "facing_away", "on_policy")
 
 
 @dataclass
@@ -33,6 +38,19 @@ class Samples:
     waypoints: np.ndarray  # float32 (N, 10, 4): x, y, cos, sin robot frame
     scene_seed: np.ndarray  # int32 (N,)
     pose: np.ndarray  # float64 (N, 3): world pose of the state (for inspection)
+    # inspection only (the network never sees them); None = unknown, filled in __post_init__
+    instance_ids: np.ndarray | None = field(default=None)  # int32 (N, K): id per distance, -1 pad
+    kind: np.ndarray | None = field(default=None)  # uint8 (N,): index into STATE_KINDS
+    task: np.ndarray | None = field(default=None)  # uint8 (N,): services.sim.episodes.TASKS index
+
+    def __post_init__(self) -> None:
+        n = len(self)
+        if self.instance_ids is None:
+            self.instance_ids = np.full(self.distances.shape, -1, np.int32)
+        if self.kind is None:
+            self.kind = np.zeros(n, np.uint8)
+        if self.task is None:
+            self.task = np.zeros(n, np.uint8)
 
     def __len__(self) -> int:
         return int(self.index.shape[0])
@@ -45,6 +63,14 @@ def pack_sample(
     instances: np.ndarray, instance_ids: list[int], distances: list[float]
 ) -> tuple[np.ndarray, np.ndarray]:
     """Id image (60, 80) + per-instance distances -> (index uint8 (60, 80), distances float32 (K,))."""
+    index, dist, _ = pack_with_ids(instances, instance_ids, distances)
+    return index, dist
+
+
+def pack_with_ids(
+    instances: np.ndarray, instance_ids: list[int], distances: list[float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`pack_sample` plus the ids it kept, int32 (K,), in the order of the distances."""
     ids = np.asarray(instance_ids, dtype=np.int64)
     dist = np.asarray(distances, dtype=np.float32)
     if ids.size > MAX_INSTANCES:
@@ -53,21 +79,28 @@ def pack_sample(
     index = np.zeros(instances.shape, dtype=np.uint8)
     for i, k in enumerate(ids, start=1):  # K <= 64 compares of a 4800-pixel image: fine offline
         index[instances == k] = i
-    return index, dist
+    return index, dist, ids.astype(np.int32)
 
 
 def concat(parts: list[Samples]) -> Samples:
     k = max(p.distances.shape[1] for p in parts)
-    padded = [
-        np.pad(p.distances, ((0, 0), (0, k - p.distances.shape[1])), constant_values=np.nan)
-        for p in parts
-    ]
+
+    def pad(name: str, value: float) -> np.ndarray:
+        return np.concatenate(
+            [
+                np.pad(
+                    getattr(p, name), ((0, 0), (0, k - p.distances.shape[1])), constant_values=value
+                )
+                for p in parts
+            ]
+        )
+
     out = {
         f.name: np.concatenate([getattr(p, f.name) for p in parts])
         for f in fields(Samples)
-        if f.name != "distances"
+        if f.name not in ("distances", "instance_ids")
     }
-    return Samples(distances=np.concatenate(padded), **out)
+    return Samples(distances=pad("distances", np.nan), instance_ids=pad("instance_ids", -1), **out)
 
 
 def save_shard(path: str | Path, s: Samples) -> None:
@@ -83,20 +116,26 @@ def load_shard(path: str | Path) -> Samples:
     p = Path(path)
     try:
         with np.load(p, allow_pickle=False) as z:
-            if int(z["version"]) != SHARD_VERSION:
-                raise ValueError(f"version {int(z['version'])}, expected {SHARD_VERSION}")
-            return Samples(**{f.name: z[f.name] for f in fields(Samples)})
+            if int(z["version"]) not in READABLE_VERSIONS:
+                raise ValueError(
+                    f"version {int(z['version'])}, expected one of {READABLE_VERSIONS}"
+                )
+            return Samples(**{f.name: z[f.name] for f in fields(Samples) if f.name in z.files})
     except (OSError, KeyError, ValueError) as exc:
         raise ValueError(
             f"shard {p} is unreadable ({exc}); regenerate it with `intentreact train data`"
         ) from exc
 
 
-def load_dir(directory: str | Path) -> Samples:
+def load_dir(directory: str | Path, pattern: str = "*.npz") -> Samples:
+    """Every shard of `directory` matching `pattern` (round-0 shards are scene*.npz, on-policy
+    shards of DAgger round r are dagger{r}-scene*.npz)."""
     d = Path(directory)
-    shards = sorted(d.glob("*.npz"))
+    shards = sorted(d.glob(pattern))
     if not shards:
-        raise FileNotFoundError(f"no .npz shards in {d}: run `intentreact train data -o {d}` first")
+        raise FileNotFoundError(
+            f"no {pattern} shards in {d}: run `intentreact train data -o {d}` first"
+        )
     return concat([load_shard(s) for s in shards])
 
 

@@ -33,6 +33,7 @@ WEIGHT_NAMES = {
 @dataclass
 class TrainConfig:
     data_dir: str | None = None  # shards from `intentreact train data`; None = synthetic
+    data_pattern: str = "*.npz"  # shards of data_dir to load (DAgger round 0: "scene*.npz")
     synthetic_samples: int = 0
     width: int = 32
     blocks_per_stage: int = 3
@@ -55,26 +56,38 @@ class TrainConfig:
     extra: dict = field(default_factory=dict)
 
 
+_TINY = TrainConfig(
+    synthetic_samples=768,
+    width=8,
+    blocks_per_stage=1,
+    head_dim=64,
+    batch_size=64,
+    lr=3e-3,
+    joint_lr=1.5e-3,
+    base_steps=120,
+    film_steps=40,
+    joint_steps=80,
+    ablation_film_steps=10,
+    ablation_joint_steps=10,
+    ablations=("concat",),
+    val_fraction=0.25,
+    eval_every=40,
+    threads=1,  # a CI box is often shared: one thread does not oversubscribe it
+    out_dir="runs/tiny",
+)
+
 CONFIGS: dict[str, TrainConfig] = {
     # CI: synthetic data, a narrow net, a few hundred steps; runs in seconds.
-    "tiny": TrainConfig(
-        synthetic_samples=768,
-        width=8,
-        blocks_per_stage=1,
-        head_dim=64,
-        batch_size=64,
-        lr=3e-3,
-        joint_lr=1.5e-3,
-        base_steps=120,
-        film_steps=40,
-        joint_steps=80,
-        ablation_film_steps=10,
-        ablation_joint_steps=10,
-        ablations=("concat",),
-        val_fraction=0.25,
-        eval_every=40,
-        threads=1,  # a CI box is often shared: one thread does not oversubscribe it
-        out_dir="runs/tiny",
+    "tiny": _TINY,
+    # DAgger smoke (training.dagger "tiny"): the tiny net on a few simulator scenes, fewer steps
+    "tiny-sim": replace(
+        _TINY,
+        synthetic_samples=0,
+        batch_size=32,
+        base_steps=80,
+        film_steps=20,
+        joint_steps=40,
+        out_dir="runs/tiny-sim",
     ),
     # The shipped weights: simulator data, width 32; 5750 steps of 128, ~30-50 min on 2 cores.
     "full": TrainConfig(
@@ -193,9 +206,10 @@ def load_samples(cfg: TrainConfig) -> tuple[Samples, dict]:
     if cfg.data_dir is None:
         s = make_synthetic(cfg.synthetic_samples, seed=cfg.seed)
         return s, {"source": "synthetic", "samples": len(s)}
-    s = load_dir(cfg.data_dir)
+    s = load_dir(cfg.data_dir, cfg.data_pattern)
     return s, {
         "source": cfg.data_dir,
+        "pattern": cfg.data_pattern,
         "samples": len(s),
         "scene_seeds": sorted(set(map(int, s.scene_seed))),
     }

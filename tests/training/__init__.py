@@ -1,0 +1,1 @@
+"""Tests of the training package: version-2 data, DAgger."""
