@@ -24,27 +24,24 @@ def _seeds(spec: str, hint: str) -> list[int]:
         raise typer.BadParameter(str(e), param_hint=hint) from e
 
 
-def _data_config(
-    scene_version: int,
+def _data_overrides(
     routes: int | None,
     states: int | None,
     tasks: str | None,
     localize: str | None,
     mix: str | None,
-):
-    from training.data import data_config, parse_mix
+) -> dict:
+    """DataConfig fields the command line names (the rest keep their defaults)."""
+    from training.data import parse_mix
 
-    try:
-        return data_config(
-            scene_version,
-            routes_per_scene=routes,
-            states_per_route=states,
-            tasks=tuple(t.strip() for t in tasks.split(",") if t.strip()) if tasks else None,
-            localize=localize,
-            state_mix=parse_mix(mix) if mix else None,
-        )
-    except ValueError as e:
-        raise typer.BadParameter(str(e)) from e
+    given = {
+        "routes_per_scene": routes,
+        "states_per_route": states,
+        "tasks": tuple(t.strip() for t in tasks.split(",") if t.strip()) if tasks else None,
+        "localize": localize,
+        "state_mix": parse_mix(mix) if mix else None,
+    }
+    return {k: v for k, v in given.items() if v is not None}
 
 
 SCENE_VERSION_HELP = "scene generator version (1: the shipped data; 2: HM3D-like scenes)"
@@ -70,10 +67,13 @@ def data_cmd(
     """Write one shard per scene; existing shards are kept, so a rerun resumes."""
     from dataclasses import asdict
 
-    from training.data import generate
+    from training.data import data_config, generate
 
     seed_list = _seeds(seeds, "--seeds")
-    cfg = _data_config(scene_version, routes, states, tasks, localize, mix)
+    try:
+        cfg = data_config(scene_version, **_data_overrides(routes, states, tasks, localize, mix))
+    except ValueError as e:
+        raise typer.BadParameter(str(e)) from e
     try:
         report = generate(seed_list, out, cfg, workers)
     except ValueError as e:  # the directory holds shards of another config
@@ -166,25 +166,12 @@ def dagger_cmd(
             max_steps=max_steps,
             workers=workers,
         )
+        from training.data import data_config
+
         d = cfg.data
         if scene_version is not None and scene_version != d.scene_version:
-            d = _data_config(scene_version, None, None, None, None, None)
-        if any(x is not None for x in (routes, states, tasks, localize, mix)):
-            over = _data_config(d.scene_version, routes, states, tasks, localize, mix)
-            d = replace(
-                d,
-                **{
-                    k: getattr(over, k)
-                    for k, v in {
-                        "routes_per_scene": routes,
-                        "states_per_route": states,
-                        "tasks": tasks,
-                        "localize": localize,
-                        "state_mix": mix,
-                    }.items()
-                    if v is not None
-                },
-            )
+            d = data_config(scene_version)
+        d = replace(d, **_data_overrides(routes, states, tasks, localize, mix))
         cfg = replace(cfg, data=d)
     except ValueError as e:
         raise typer.BadParameter(str(e)) from e

@@ -105,7 +105,7 @@ CONFIGS: dict[str, DaggerConfig] = {
         seeds="1-3",
         val_seeds="900",
         rounds=2,
-        rollout_tasks=("imitate", "opposite"),
+        rollout_tasks=("opposite",),  # turning round, then the route: covers imitate's states too
         val_tasks=("imitate",),
         max_steps=30,
         finetune_steps=40,
@@ -116,10 +116,12 @@ CONFIGS: dict[str, DaggerConfig] = {
     ),
     # the intended version-2 run (weights/README.md sizes it for <= 2 h on 2 cores)
     "full": DaggerConfig(
-        rollout_scenes=60,
+        rollout_scenes=40,
         rollout_tasks=("imitate", "reverse", "opposite"),
-        data=data_config(2, states_per_route=40),
+        val_tasks=("imitate", "opposite"),
         keep_every=2,
+        finetune_steps=300,
+        data=data_config(2, states_per_route=40),
     ),
 }
 

@@ -76,5 +76,15 @@ def write_readme(out_dir: str | Path, data_dir: str | Path | None) -> Path:
     rep = Path(data_dir) / "data_report.json" if data_dir else None
     data_report = json.loads(rep.read_text()) if rep and rep.is_file() else None
     path = out / "README.md"
-    path.write_text(readme_text(summary, data_report))
+    path.write_text(readme_text(summary, data_report) + hand_written(path))
     return path
+
+
+def hand_written(path: Path) -> str:
+    """The `## ` sections of an existing README (closed-loop checks, run plans): readme_text
+    writes none of its own, so a retrain keeps them rather than silently dropping them."""
+    if not path.is_file():
+        return ""
+    text = path.read_text()
+    at = text.find("\n## ")
+    return text[at:] if at >= 0 else ""

@@ -133,3 +133,31 @@ def test_version1_shards_still_load(tmp_path):
     back = load_shard(path)
     assert np.all(back.kind == 0) and np.all(back.instance_ids == -1)
     np.testing.assert_array_equal(back.waypoints, s.waypoints)
+
+
+def test_readme_rewrite_keeps_hand_written_sections(tmp_path):
+    from training.report import write_readme
+
+    cfg = {
+        "data_dir": "d",
+        "width": 8,
+        "batch_size": 4,
+        "lr": 1e-3,
+        "joint_lr": 5e-4,
+        "base_steps": 1,
+        "film_steps": 1,
+        "joint_steps": 1,
+        "ablation_film_steps": 1,
+        "ablation_joint_steps": 1,
+    }
+    summary = {
+        "results": {"none": {"val_initial": 1.0, "val_final": 0.5, "seconds": 60.0}},
+        "data": {"samples": 10, "scene_seeds": [0, 1], "val_scene_seeds": [1], "val_samples": 5},
+        "config": cfg,
+        "seconds_total": 60.0,
+        "samples_per_s_base": 100.0,
+    }
+    (tmp_path / "train_summary.json").write_text(json.dumps(summary))
+    (tmp_path / "README.md").write_text("# old\n\ngenerated\n\n## Full run plan\n\nkeep me\n")
+    text = write_readme(tmp_path, None).read_text()
+    assert text.endswith("## Full run plan\n\nkeep me\n") and "generated" not in text
