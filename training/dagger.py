@@ -271,7 +271,11 @@ def run_rollouts(job: RolloutJob) -> dict:
         )
     if parts:
         save_shard(job.shard, concat(parts))
-    return {"seed": job.seed, "episodes": results, "errors": errors, "shard": job.shard}
+    out = {"seed": job.seed, "episodes": results, "errors": errors, "shard": job.shard}
+    # the episodes' outcome beside the shard: a resumed run reports this scene's SR unchanged
+    Path(job.shard).parent.mkdir(parents=True, exist_ok=True)
+    Path(job.shard).with_suffix(".json").write_text(json.dumps(out))
+    return out
 
 
 def _init_worker() -> None:
@@ -288,11 +292,12 @@ def _safe_rollouts(job: RolloutJob) -> dict:
 
 def rollouts(jobs: list[RolloutJob], workers: int, desc: str) -> list[dict]:
     """Run scene jobs (in-process for one worker, else on spawned workers) with a progress bar;
-    a job whose shard exists is skipped with its episodes unknown (reruns resume)."""
+    a job already done (its outcome file exists) is read back instead (reruns resume)."""
     from tqdm import tqdm
 
-    todo = [j for j in jobs if not Path(j.shard).exists()]
-    out: list[dict] = []
+    done = [Path(j.shard).with_suffix(".json") for j in jobs]
+    todo = [j for j, d in zip(jobs, done, strict=True) if not d.is_file()]
+    out: list[dict] = [json.loads(d.read_text()) for d in done if d.is_file()]
     with tqdm(total=len(todo), desc=desc, unit="scene") as bar:
         if workers <= 1 or len(todo) <= 1:
             results = map(_safe_rollouts, todo)
