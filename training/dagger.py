@@ -212,17 +212,12 @@ class Recorder:
 
 
 def rollout_stack(method, map_path: Path, goal_object: int, scene, cfg: DataConfig, model):
-    """evaluation.stack.build_stack with the candidate network, and perception set up for the
+    """evaluation.stack.build_stack with the candidate network, perception set up for the
     scene's version (its structure ids, the data's localiser) as the training data saw it."""
     from evaluation.stack import StackOptions, build_stack
-    from services.perception.logic import PerceptionLogic
-    from shared.service import ServiceCore
-    from training.data import perception_config
 
-    stack = build_stack(method, map_path, goal_object, StackOptions(threads=1), model=model)
-    pcfg = perception_config(scene, map_path, cfg, max_age_s=0.0)  # lock-step: simulated time
-    stack.cores["perception"] = ServiceCore("perception", pcfg, PerceptionLogic(pcfg))
-    return stack
+    opts = StackOptions(threads=1, structure_ids=tuple(scene.structure_ids), localize=cfg.localizer)
+    return build_stack(method, map_path, goal_object, opts, model=model)
 
 
 def run_rollouts(job: RolloutJob) -> dict:
