@@ -92,7 +92,8 @@ class SimLogic(Logic):
 
     def observe(self, now: float) -> Out:
         """Render the current state: the frame and the truth (success, done) of this step."""
-        obs: Observation = self.sim.render()
+        # Colour is rendered only when it is sent: nothing else reads it.
+        obs: Observation = self.sim.render(rgb=self.cfg.send_rgb)
         d = self.geo.distance_to_object(obs.pose[:2], self.episode.goal_object)
         success = d == 0.0
         self.done = success or self.step >= self.cfg.max_steps

@@ -1,6 +1,8 @@
 """Offscreen MuJoCo rendering: rgb uint8, metric z-depth float32 and instance ids int32.
 
-Colour and depth come from one render pass, segmentation from a second. The GL backend is
+Colour and depth come from one render pass, segmentation from a second; when the caller does
+not want colour, depth is read from the segmentation pass alone (the depth buffer is the same
+bit for bit, tests/sim/test_render_fast.py), which halves the rendering. The GL backend is
 MUJOCO_GL when set; otherwise EGL, then OSMesa, probed once in a child process (PyOpenGL fixes
 its platform at first import, so a failed EGL attempt cannot fall back inside this process).
 """
@@ -112,6 +114,7 @@ class Renderer:
         self._rgb = np.empty((height, width, 3), dtype=np.uint8)
         self._raw = np.empty((height, width), dtype=np.float32)
         self._seg = np.empty((height, width, 3), dtype=np.uint8)
+        self._seg4 = np.zeros((height, width, 4), dtype=np.uint8)  # alpha byte stays 0
 
     def _segment_lookup(self) -> np.ndarray:
         """Scene geom index + 1 -> instance id; the scene's geom order only changes with ngeom."""
@@ -125,27 +128,43 @@ class Renderer:
             self._scene_geom_to_instance = lut
         return self._scene_geom_to_instance
 
-    def render(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(rgb (H,W,3) uint8, z-depth (H,W) float32 metres, instances (H,W) int32), row 0 = top."""
+    def render(
+        self, data: mujoco.MjData, rgb: bool = True
+    ) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """(rgb (H,W,3) uint8 or None when `rgb` is False, z-depth (H,W) float32 metres,
+        instances (H,W) int32), row 0 = top."""
         self._gl.make_current()
         mujoco.mjv_updateScene(
             self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self._scene
         )
-        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
-        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
-        mujoco.mjr_render(self._rect, self._scene, self._ctx)
-        mujoco.mjr_readPixels(self._rgb, self._raw, self._rect, self._ctx)
+        if rgb:
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+            mujoco.mjr_render(self._rect, self._scene, self._ctx)
+            mujoco.mjr_readPixels(self._rgb, self._raw, self._rect, self._ctx)
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
         self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
         mujoco.mjr_render(self._rect, self._scene, self._ctx)
-        mujoco.mjr_readPixels(self._seg, None, self._rect, self._ctx)
-        # ZEROFAR: raw = near * (far - z) / (z * (far - near))  ->  z = near * far / (raw * (far - near) + near)
-        depth = (self._near * self._far) / (self._raw[::-1] * (self._far - self._near) + self._near)
-        seg = self._seg[::-1].astype(np.int32)
-        index = seg[..., 0] + (seg[..., 1] << 8) + (seg[..., 2] << 16)
+        # Without colour the segmentation pass gives the depth: the same geometry rasterised
+        # the same way. llvmpipe at 320x240: 2.7 ms for this pass, 3.1 (version 1 scenes) to
+        # 8.5 ms (version 2, textured) for the colour pass.
+        mujoco.mjr_readPixels(self._seg, None if rgb else self._raw, self._rect, self._ctx)
+        # ZEROFAR: raw = near * (far - z) / (z * (far - near)) -> z = near * far / (raw * (far - near) + near);
+        # float32 throughout, evaluated in this order (the benchmark's depth bits depend on it).
+        depth = np.multiply(self._raw[::-1], self._far - self._near)
+        depth += self._near
+        np.divide(self._near * self._far, depth, out=depth)
+        return (self._rgb[::-1].copy() if rgb else None), depth, self._instances()
+
+    def _instances(self) -> np.ndarray:
+        """Instance ids from the id colours: r + g << 8 + b << 16 is the scene geom index + 1.
+        Read as one little-endian uint32 per pixel from a 4-byte buffer (0.4 -> 0.1 ms a frame
+        against per-channel int32 arithmetic)."""
+        self._seg4[..., :3] = self._seg
+        index = self._seg4.view("<u4")[..., 0]
         lut = self._segment_lookup()
-        instances = lut[np.clip(index, 0, len(lut) - 1)]
-        return self._rgb[::-1].copy(), depth.astype(np.float32), instances
+        np.minimum(index, len(lut) - 1, out=index)
+        return lut.take(index[::-1])
 
     def close(self) -> None:
         if self._ctx is not None:

@@ -26,7 +26,7 @@ class StepResult:
 
 @dataclass(frozen=True)
 class Observation:
-    rgb: np.ndarray  # (H, W, 3) uint8
+    rgb: np.ndarray | None  # (H, W, 3) uint8; None when rendered without colour
     depth: np.ndarray  # (H, W) float32 z-depth metres
     instances: np.ndarray  # (H, W) int32 instance ids
     pose: np.ndarray  # (3,) camera pose x, y, yaw
@@ -88,9 +88,11 @@ class Simulator:
 
     # -- camera -----------------------------------------------------------------------------
     def render(
-        self, pose: np.ndarray | None = None, camera_height: float | None = None
+        self, pose: np.ndarray | None = None, camera_height: float | None = None, rgb: bool = True
     ) -> Observation:
-        """Render at `pose` (default: the robot's) and `camera_height` (default: robot camera)."""
+        """Render at `pose` (default: the robot's) and `camera_height` (default: robot camera).
+        `rgb=False` skips the colour pass (Observation.rgb is None); depth and instances are
+        the same bit for bit."""
         pose = self.pose if pose is None else np.asarray(pose, dtype=np.float64)
         h = self.cfg.camera_height if camera_height is None else float(camera_height)
         if self._renderer is None:
@@ -102,8 +104,8 @@ class Simulator:
         mujoco.mj_kinematics(self.model, self.data)
         self.data.cam_xpos[self._cam_id] = (x, y, h)
         self.data.cam_xmat[self._cam_id] = np.array([cam_x, cam_y, cam_z]).T.reshape(-1)
-        rgb, depth, instances = self._renderer.render(self.data)
-        return Observation(rgb, depth, instances, pose.copy(), self.cfg.intrinsics, h)
+        colour, depth, instances = self._renderer.render(self.data, rgb)
+        return Observation(colour, depth, instances, pose.copy(), self.cfg.intrinsics, h)
 
     def close(self) -> None:
         if self._renderer is not None:
