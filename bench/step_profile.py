@@ -7,9 +7,10 @@ is the rest of the step (ServiceCore checks, InProcess delivery, message headers
     .venv/bin/python bench/step_profile.py --method intentreact --seed 100001 --version 1
     .venv/bin/python bench/step_profile.py --compare /tmp/speed-base --methods intentreact,tango,robohop --versions 1,2
 
-`--compare BASELINE_CHECKOUT` times the baseline checkout's code and this one's alternately,
-each in its own subprocess (`--root` picks whose modules are imported), `--rounds` times,
-and prints the medians and the ratio: on a shared machine only side-by-side numbers compare.
+`--compare BASELINE_CHECKOUT` keeps two processes, one importing the baseline checkout's
+code and one this checkout's, and runs the same episode in each in turn, `--rounds` times
+(one episode at a time, so a load change on a shared machine hits both alike); it prints the
+medians and the median of the paired ratios.
 """
 
 from __future__ import annotations
@@ -138,61 +139,82 @@ def instrument_stack(prof: Profiler, stack: Any) -> None:
     safety.builder.build = prof.timed(safety.builder.build, "safety: BEV build")
 
 
+class EpisodeRunner:
+    """One method's episode in one scene, set up once and run on demand under the profiler."""
+
+    def __init__(self, method_name: str, seed: int, version: int, task: str, index: int) -> None:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        import torch
+
+        torch.set_num_threads(1)  # as the benchmark's workers
+        from evaluation import methods as registry
+        from evaluation.episode import run_episode, sim_logic_for
+        from evaluation.stack import StackOptions, build_stack, map_for
+        from services.controller import methods as controller_methods
+        from services.controller.model import load_checkpoint
+        from services.sim.episodes import make_episodes
+        from services.sim.geodesic import Geodesic
+        from services.sim.scene import generate_scene
+        from services.sim.world import Simulator
+
+        self._run_episode, self._sim_logic_for = run_episode, sim_logic_for
+        self._build_stack, self._opts = build_stack, StackOptions()
+        self.meta = {"method": method_name, "seed": seed, "version": version}
+        self.method = registry.get(method_name)
+        scene = generate_scene(seed, version)
+        self.sim, self.geo = Simulator(scene), Geodesic(scene)
+        self.ep = make_episodes(seed, task, index + 1, geodesic=self.geo)[index]
+        self.root = str(Path(registry.__file__).resolve().parent.parent)
+        digest = sha1(self.root.encode()).hexdigest()[:10]
+        cache = Path(tempfile.gettempdir()) / "ir-step-profile" / digest
+        self.map_path = map_for(self.ep, self.sim, cache / f"v{version}")
+        weights = self.method.weights_path
+        self.model = load_checkpoint(weights).build().eval() if weights else None
+        self.prof = Profiler()
+        instrument(self.prof)
+        controller_methods.costmap_from_guidance = self.prof.timed(
+            controller_methods.costmap_from_guidance, "controller: costmap"
+        )
+        self.episode()  # warm-up: GL context, lookup tables, torch's first call
+        self.prof.steps.clear()
+
+    def episode(self) -> int:
+        m = self.method
+        stack = self._build_stack(
+            m, self.map_path, self.ep.goal_object, self._opts, model=self.model
+        )
+        instrument_stack(self.prof, stack)
+        res = self._run_episode(self.ep, stack, self._sim_logic_for(self.sim, self.geo), m.name)
+        self.prof.end_episode()
+        self.steps = res.steps
+        return res.steps
+
+    def summary(self) -> dict:
+        """Stage p50 / mean over the steps profiled since the last summary."""
+        steps, self.prof.steps = self.prof.steps, []
+        total = [s["total"] * 1e3 for s in steps]
+        stages = {}
+        for name in STAGES:
+            vals = [s.get(name, 0.0) * 1e3 for s in steps]
+            stages[name] = {"p50": statistics.median(vals), "mean": statistics.fmean(vals)}
+        return {
+            **self.meta,
+            "episode_steps": self.steps,
+            "steps": len(steps),
+            "step_p50": statistics.median(total),
+            "step_mean": statistics.fmean(total),
+            "stages": stages,
+            "root": self.root,
+        }
+
+
 def profile(method_name: str, seed: int, version: int, task: str, index: int, repeats: int) -> dict:
     """Run the episode once to warm up, then `repeats` times under the profiler."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import torch
-
-    torch.set_num_threads(1)  # as the benchmark's workers
-    from evaluation import methods as registry
-    from evaluation.episode import run_episode, sim_logic_for
-    from evaluation.stack import StackOptions, build_stack, map_for
-    from services.controller import methods as controller_methods
-    from services.controller.model import load_checkpoint
-    from services.sim.episodes import make_episodes
-    from services.sim.geodesic import Geodesic
-    from services.sim.scene import generate_scene
-    from services.sim.world import Simulator
-
-    method = registry.get(method_name)
-    scene = generate_scene(seed, version)
-    sim, geo = Simulator(scene), Geodesic(scene)
-    ep = make_episodes(seed, task, index + 1, geodesic=geo)[index]
-    root = str(Path(registry.__file__).resolve().parent.parent)
-    cache = Path(tempfile.gettempdir()) / "ir-step-profile" / sha1(root.encode()).hexdigest()[:10]
-    map_path = map_for(ep, sim, cache / f"v{version}")
-    model = load_checkpoint(method.weights_path).build().eval() if method.weights_path else None
-
-    prof = Profiler()
-    instrument(prof)
-    controller_methods.costmap_from_guidance = prof.timed(
-        controller_methods.costmap_from_guidance, "controller: costmap"
-    )
-    for i in range(repeats + 1):
-        stack = build_stack(method, map_path, ep.goal_object, StackOptions(), model=model)
-        instrument_stack(prof, stack)
-        res = run_episode(ep, stack, sim_logic_for(sim, geo), method.name)
-        prof.end_episode()
-        if i == 0:
-            prof.steps.clear()  # warm-up: GL context, lookup tables, torch's first call
-    sim.close()
-    steps = prof.steps
-    total = [s["total"] * 1e3 for s in steps]
-    stages = {}
-    for name in STAGES:
-        vals = [s.get(name, 0.0) * 1e3 for s in steps]
-        stages[name] = {"p50": statistics.median(vals), "mean": statistics.fmean(vals)}
-    return {
-        "method": method_name,
-        "seed": seed,
-        "version": version,
-        "episode_steps": res.steps,
-        "steps": len(steps),
-        "step_p50": statistics.median(total),
-        "step_mean": statistics.fmean(total),
-        "stages": stages,
-        "root": root,
-    }
+    runner = EpisodeRunner(method_name, seed, version, task, index)
+    for _ in range(repeats):
+        runner.episode()
+    runner.sim.close()
+    return runner.summary()
 
 
 def print_profile(p: dict) -> None:
@@ -207,61 +229,86 @@ def print_profile(p: dict) -> None:
         print(f"  {name:42s} {s['p50']:8.2f} {s['mean']:8.2f} {share:5.1f}%")
 
 
-def run_child(root: Path, method: str, a: argparse.Namespace, version: int) -> dict:
-    cmd = [
-        sys.executable,
-        str(Path(__file__).resolve()),
-        "--root",
-        str(root),
-        "--json",
-        "--method",
-        method,
-        "--version",
-        str(version),
-        "--seed",
-        str(a.seed),
-        "--task",
-        a.task,
-        "--index",
-        str(a.index),
-        "--repeats",
-        str(a.repeats),
-    ]
-    env = {**os.environ, "PYTHONPATH": str(root), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
-    if out.returncode != 0:
-        raise SystemExit(f"profile under {root} failed:\n{out.stderr[-3000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+class Child:
+    """A profiling process importing `root`'s code; runs one episode per request."""
+
+    def __init__(self, root: Path, method: str, a: argparse.Namespace, version: int) -> None:
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--root", str(root), "--serve"]
+        cmd += ["--method", method, "--version", str(version), "--seed", str(a.seed)]
+        cmd += ["--task", a.task, "--index", str(a.index)]
+        env = {**os.environ, "PYTHONPATH": str(root)}
+        env.setdefault("MUJOCO_GL", "egl")
+        self.root = root
+        self.proc = subprocess.Popen(
+            cmd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+        )
+        self._read()  # ready after its warm-up episode
+
+    def _read(self) -> dict:
+        line = self.proc.stdout.readline()
+        if not line:
+            raise SystemExit(f"profile under {self.root} failed (see its stderr above)")
+        return json.loads(line)
+
+    def episode(self) -> dict:
+        self.proc.stdin.write("run\n")
+        self.proc.stdin.flush()
+        return self._read()
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(timeout=60)
+
+
+def serve(a: argparse.Namespace) -> None:
+    runner = EpisodeRunner(a.method, a.seed, a.version, a.task, a.index)
+    print(json.dumps({"ready": True}), flush=True)
+    for _ in sys.stdin:
+        runner.episode()
+        print(json.dumps(runner.summary()), flush=True)
+    runner.sim.close()
 
 
 def compare(a: argparse.Namespace) -> None:
     base, new = Path(a.compare).resolve(), REPO
-    print(f"baseline {base}  vs  this checkout {new}; {a.rounds} alternating rounds, medians")
+    print(
+        f"baseline {base}  vs  this checkout {new}: one episode each in turn, {a.rounds} rounds; "
+        "medians over the rounds of each episode's step p50 / mean, and of the paired ratios"
+    )
     print(
         f"{'method':12s} {'version':>7s} {'steps':>5s} {'base p50':>9s} {'new p50':>8s} "
         f"{'base mean':>9s} {'new mean':>8s} {'speed-up':>8s}"
     )
     for version in (int(v) for v in a.versions.split(",")):
         for method in a.methods.split(","):
+            kids = {"base": Child(base, method, a, version), "new": Child(new, method, a, version)}
             runs: dict[str, list[dict]] = {"base": [], "new": []}
             for _ in range(a.rounds):
-                runs["base"].append(run_child(base, method, a, version))
-                runs["new"].append(run_child(new, method, a, version))
+                for k, child in kids.items():
+                    runs[k].append(child.episode())
+            for child in kids.values():
+                child.close()
             if runs["base"][0]["episode_steps"] != runs["new"][0]["episode_steps"]:
                 print(f"  {method} v{version}: the episodes differ in length, results changed!")
             med = {
                 k: {m: statistics.median(r[m] for r in v) for m in ("step_p50", "step_mean")}
                 for k, v in runs.items()
             }
+            ratio = statistics.median(
+                b["step_mean"] / n["step_mean"]
+                for b, n in zip(runs["base"], runs["new"], strict=True)
+            )
             print(
                 f"{method:12s} {version:7d} {runs['new'][0]['episode_steps']:5d} "
                 f"{med['base']['step_p50']:9.2f} {med['new']['step_p50']:8.2f} "
                 f"{med['base']['step_mean']:9.2f} {med['new']['step_mean']:8.2f} "
-                f"{med['base']['step_mean'] / med['new']['step_mean']:7.2f}x"
+                f"{ratio:7.2f}x",
+                flush=True,
             )
             if a.verbose:
                 for k in ("base", "new"):
-                    print_profile(runs[k][len(runs[k]) // 2])
+                    r = sorted(runs[k], key=lambda x: x["step_mean"])
+                    print_profile(r[len(r) // 2])
 
 
 def main() -> None:
@@ -274,16 +321,20 @@ def main() -> None:
     ap.add_argument("--task", default="imitate")
     ap.add_argument("--index", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=2, help="profiled episodes after a warm-up")
-    ap.add_argument("--rounds", type=int, default=3, help="with --compare")
+    ap.add_argument("--rounds", type=int, default=7, help="with --compare")
     ap.add_argument("--compare", default=None, metavar="BASELINE_CHECKOUT")
     ap.add_argument("--verbose", action="store_true", help="with --compare: stage tables too")
     ap.add_argument("--root", default=str(REPO), help=argparse.SUPPRESS)
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.compare:
         compare(a)
         return
     sys.path.insert(0, a.root)
+    if a.serve:
+        serve(a)
+        return
     p = profile(a.method, a.seed, a.version, a.task, a.index, a.repeats)
     if a.json:
         print(json.dumps(p))
