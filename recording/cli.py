@@ -1,0 +1,117 @@
+"""CLI of the recording tools, mounted by intentreact/cli.py: `record` (a group: record to a
+file, `record info`), `replay`, `teach record`, `teleop`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+record_app = typer.Typer(
+    help="Record every message under the robot's prefix into an MCAP file.",
+    invoke_without_command=True,
+)
+teach_app = typer.Typer(help="Teach run on a real robot: record a traversal.", no_args_is_help=True)
+
+# Unset: the bus settings of the environment (IR_CONNECT, IR_ROBOT_ID), as the services read.
+ConnectOpt = typer.Option(None, help="router endpoint (default: IR_CONNECT or tcp/127.0.0.1:7447)")
+RobotOpt = typer.Option(None, help="robot id, the key prefix (default: IR_ROBOT_ID or robot0)")
+
+
+def bus_for(connect: str | None, robot_id: str | None):
+    """A bus from the environment's settings with the command line's overrides."""
+    from shared.bus import Bus, BusSettings
+
+    over: dict = {"connect_timeout_ms": 3000}
+    if connect:
+        over["connect"] = [connect]
+    if robot_id:
+        over["robot_id"] = robot_id
+    try:
+        settings = BusSettings(**over)
+    except ValueError as e:
+        raise SystemExit(f"bad bus settings: {e}") from e
+    try:
+        return Bus(settings)
+    except Exception as e:  # zenoh raises its own ZError when no router answers
+        raise SystemExit(
+            f"no router at {settings.connect}: {e}. Start one with 'intentreact up'."
+        ) from e
+
+
+@record_app.callback()
+def record(
+    ctx: typer.Context,
+    output: Path = typer.Option(None, "-o", "--output", help="MCAP file to write"),
+    keys_: str = typer.Option("**", "--keys", help="key suffix pattern, e.g. 'camera/*'"),
+    duration: float = typer.Option(0.0, help="seconds to record (0: until Ctrl-C / SIGTERM)"),
+    compression: str = typer.Option("zstd", help="zstd | lz4 | none"),
+    max_queue: int = typer.Option(4096, help="samples waiting for the writer before drops"),
+    max_queue_mb: int = typer.Option(256, help="MB waiting for the writer before drops"),
+    connect: str | None = ConnectOpt,
+    robot_id: str | None = RobotOpt,
+) -> None:
+    """Record to `-o FILE` until Ctrl-C or SIGTERM; the file is finished (valid) either way."""
+    if ctx.invoked_subcommand is not None:
+        return
+    if output is None:
+        raise typer.BadParameter("give -o/--output FILE.mcap (or a subcommand: info)")
+    from recording.record import Recorder, run_until_signal
+
+    with bus_for(connect, robot_id) as bus:
+        try:
+            rec = Recorder(bus, output, keys_, max_queue, max_queue_mb << 20, compression)
+        except (OSError, ValueError) as e:
+            raise SystemExit(f"record: {e}") from e
+        stats = run_until_signal(
+            rec,
+            duration or None,
+            progress=lambda s: typer.echo(f"record: {s.summary()}", err=True),
+            started=lambda: typer.echo(
+                f"recording intentreact/{bus.robot_id}/{keys_} -> {output} (Ctrl-C to stop)"
+            ),
+        )
+    typer.echo(f"record: {output}: {stats.summary()}")
+
+
+@record_app.command("info")
+def record_info(path: Path = typer.Argument(..., help="MCAP recording")) -> None:
+    """Channels, message counts, rates and duration of a recording."""
+    from recording.info import RecordingError, info, render
+
+    try:
+        typer.echo(render(info(path)))
+    except RecordingError as e:
+        raise SystemExit(str(e)) from e
+
+
+def replay(
+    path: Path = typer.Argument(..., help="MCAP recording"),
+    rate: float = typer.Option(1.0, help="speed factor (2: twice as fast)"),
+    keys_: list[str] = typer.Option([], "--keys", help="only these key patterns (repeatable)"),
+    loop: bool = typer.Option(False, help="start over at the end"),
+    restamp: bool = typer.Option(
+        False, help="shift stamps to now (for services with wall-clock staleness)"
+    ),
+    step_on: str = typer.Option(
+        "", help="lock-step: wait for this key's message of the same seq, e.g. safety/cmd"
+    ),
+    step_timeout: float = typer.Option(10.0, help="seconds to wait for each --step-on reply"),
+    connect: str | None = ConnectOpt,
+    robot_id: str | None = RobotOpt,
+) -> None:
+    """Republish a recording onto the same keys (under this robot id) with its timing."""
+    import signal
+    import threading
+
+    from recording.replay import replay as run
+
+    stop = threading.Event()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
+    with bus_for(connect, robot_id) as bus:
+        try:
+            stats = run(bus, path, rate, keys_, loop, restamp, step_on or None, step_timeout, stop)
+        except (OSError, ValueError) as e:
+            raise SystemExit(f"replay: {e}") from e
+    typer.echo(f"replay: {path}: {stats.summary()}")
