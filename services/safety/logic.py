@@ -65,6 +65,9 @@ class SafetyLogic(Logic):
         self._previous = (0.0, 0.0)
         self._spun = 0.0  # radians turned on the spot since the robot last translated
         self._last_stamp: float | None = None
+        self._frame_seq: int | None = None
+        self._pending: Waypoints | None = None  # waypoints whose own frame is not here yet
+        self.waited_for_frame = 0
         self.reasons: Counter[str] = Counter()
 
     # --- inputs -------------------------------------------------------------------------
@@ -75,10 +78,26 @@ class SafetyLogic(Logic):
             self.bev = self.builder.build(msg.depth, msg.intrinsics, msg.camera_height, remembered)
             self.memory.add(self.bev.obstacle_xy, msg.pose, msg.stamp)
             self._frame_at = now
+            self._frame_seq = msg.seq
+            if self._pending is not None and self._pending.seq <= msg.seq:
+                self._pending = None
+                return [(keys.CMD, self._command(now))]
             return []
         if key == keys.WAYPOINTS:
             assert isinstance(msg, Waypoints)
             self._waypoints, self._waypoints_at = msg, now
+            fresh = not self._stale_reason(now)  # a stop is decided at once, never held
+            if fresh and self._frame_seq is not None and msg.seq > self._frame_seq:
+                # The waypoints overtook the frame they derive from (it reaches this process
+                # straight from the camera, they through three stages; under CPU load the
+                # frame can be the later one). Deciding now would use the previous frame's
+                # BEV, so a run would depend on scheduling: pair them when the frame lands.
+                # A lost frame costs nothing extra: the next one releases them, and the
+                # watchdog stops the robot when frames stop.
+                self._pending = msg
+                self.waited_for_frame += 1
+                return []
+            self._pending = None
             return [(keys.CMD, self._command(now))]
         return []
 
@@ -97,7 +116,11 @@ class SafetyLogic(Logic):
         return []
 
     def stats_extra(self) -> dict:
-        return {"reasons": dict(self.reasons), "memory_points": len(self.memory)}
+        return {
+            "reasons": dict(self.reasons),
+            "memory_points": len(self.memory),
+            "waited_for_frame": self.waited_for_frame,
+        }
 
     # --- decisions ----------------------------------------------------------------------
     def _stale_reason(self, now: float) -> str:

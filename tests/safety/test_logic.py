@@ -134,3 +134,21 @@ def test_turn_kept_on_the_spot_ends_after_one_full_turn() -> None:
     first_right = next(i for i, w in enumerate(ws) if w < 0)
     assert all(w == 1.0 for w in ws[:first_right])  # the left turn was kept...
     assert 2 * np.pi <= first_right * dt * 1.0 < 2 * np.pi + 2 * dt  # ...for one full turn
+
+
+def test_waypoints_that_overtake_their_frame_wait_for_it() -> None:
+    """Deciding on the previous frame's BEV would make a distributed run depend on
+    scheduling: the command comes when the waypoints' own frame lands, and equals the one
+    decided in the usual order."""
+    wall = [Box(1.0, 1.3, -5, 5)]
+    usual = SafetyLogic(SafetyConfig(smoothing=1.0))
+    usual.handle(keys.FRAME, camera([], 1, 0.0), 0.0)
+    usual.handle(keys.FRAME, camera(wall, 2, 0.1), 0.1)
+    want = only_cmd(usual.handle(keys.WAYPOINTS, waypoints(2.0, 0.0, 2, 0.1), 0.11))
+    late = SafetyLogic(SafetyConfig(smoothing=1.0))
+    late.handle(keys.FRAME, camera([], 1, 0.0), 0.0)
+    assert late.handle(keys.WAYPOINTS, waypoints(2.0, 0.0, 2, 0.1), 0.1) == []
+    got = only_cmd(late.handle(keys.FRAME, camera(wall, 2, 0.1), 0.11))
+    assert got.reason == want.reason == "pulled_back"
+    assert (got.v, got.w, got.refined_waypoint) == (want.v, want.w, want.refined_waypoint)
+    assert late.stats_extra()["waited_for_frame"] == 1
