@@ -55,3 +55,14 @@ services:
       IR_CONNECT: '["tcp/router:7447"]'
       IR_ROBOT_ID: robot0
       IR_SIM_MODE: realtime
+
+  camera:  # the real robot's camera instead of the simulator: --profile camera
+    <<: *service
+    profiles: ["camera"]
+    command: ["python", "-m", "services.camera"]
+    devices: ["/dev/video0:/dev/video0"]
+    environment:
+      IR_CONNECT: '["tcp/router:7447"]'
+      IR_ROBOT_ID: robot0
+      IR_CAMERA_SOURCE: "0"
+      IR_CAMERA_DEPTH_PATH: ""

@@ -21,6 +21,9 @@ SUBAPPS: list[tuple[str, str, str]] = [
     ("intent", "services.planner.cli", "intent_app"),
     ("sim", "services.sim.cli", "app"),
     ("train", "training.cli", "train_app"),
+    ("goal", "services.planner.cli", "goal_app"),
+    ("record", "recording.cli", "record_app"),
+    ("teach", "recording.cli", "teach_app"),
 ]
 
 
@@ -28,6 +31,8 @@ SUBAPPS: list[tuple[str, str, str]] = [
 COMMANDS: list[tuple[str, str, str]] = [
     ("bench", "evaluation.cli", "bench"),
     ("demo", "evaluation.cli", "demo"),
+    ("replay", "recording.cli", "replay"),
+    ("teleop", "recording.cli", "teleop"),
 ]
 
 

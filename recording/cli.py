@@ -115,3 +115,100 @@ def replay(
         except (OSError, ValueError) as e:
             raise SystemExit(f"replay: {e}") from e
     typer.echo(f"replay: {path}: {stats.summary()}")
+
+
+def teleop(
+    script: str = typer.Option(
+        "", help='scripted keys instead of the terminal, e.g. "w w:3 a:1.5 x q" (key:hold s)'
+    ),
+    rate_hz: float = typer.Option(10.0, help="operator command publish rate"),
+    connect: str | None = ConnectOpt,
+    robot_id: str | None = RobotOpt,
+) -> None:
+    """Drive with the keyboard (w/s speed, a/d turn, x stop, q quit) through the safety
+    service: it clamps, checks the BEV and stops when commands stop."""
+    import signal
+    import sys
+
+    from recording.teleop import HELP, ScriptError, drive, parse_script, scripted_keys
+    from shared import keys
+    from shared.messages import VelocityCommand
+
+    stopped: list[bool] = []
+    signal.signal(signal.SIGTERM, lambda *_: stopped.append(True))
+    restore = None
+    if script:
+        try:
+            poll = scripted_keys(parse_script(script))
+        except ScriptError as e:
+            raise SystemExit(str(e)) from e
+    elif sys.stdin.isatty():
+        from recording.teleop import terminal_keys
+
+        poll, restore = terminal_keys()
+    else:
+        raise SystemExit("teleop: stdin is not a terminal; pass --script KEYS")
+    typer.echo(f"teleop: {HELP}")
+    try:
+        with bus_for(connect, robot_id) as bus:
+
+            def publish(v: float, w: float) -> None:
+                bus.publish(keys.TELEOP, VelocityCommand(v=v, w=w, reason="operator"))
+
+            state = drive(publish, poll, rate_hz, typer.echo, lambda: bool(stopped))
+    finally:
+        if restore is not None:
+            restore()
+    typer.echo(f"teleop: done (v={state.v:.2f}, w={state.w:.2f})")
+
+
+@teach_app.command("record")
+def teach_record(
+    output: Path = typer.Option(..., "-o", "--output", help="traversal .npz to write"),
+    spacing: float = typer.Option(0.4, help="metres of path between kept frames"),
+    duration: float = typer.Option(0.0, help="seconds (0: until Ctrl-C / SIGTERM)"),
+    scene_seed: int = typer.Option(-1, help="scene id stored in the file (-1: a real place)"),
+    connect: str | None = ConnectOpt,
+    robot_id: str | None = RobotOpt,
+) -> None:
+    """Record a teach-run traversal from camera frames (and their poses) while the operator
+    drives; Ctrl-C or SIGTERM writes it. Then: intentreact map build FILE -o map.irmap."""
+    import signal
+    import threading
+    import time
+
+    from recording.teach import TeachRun
+    from shared import keys
+    from shared.codec import CodecError
+    from shared.messages import CameraFrame
+    from shared.traversal import TraversalError, save_traversal
+
+    stop = threading.Event()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
+    run = TeachRun(spacing=spacing)
+    bad = 0
+    with bus_for(connect, robot_id) as bus:
+        chan = bus.channel(keys.FRAME, CameraFrame)
+        typer.echo(f"teach: recording {bus.key(keys.FRAME)} every {spacing} m (Ctrl-C to stop)")
+        deadline = time.monotonic() + duration if duration else float("inf")
+        while not stop.is_set() and time.monotonic() < deadline:
+            try:
+                frame = chan.recv(0.1)
+            except CodecError as e:
+                bad += 1  # bad input: counted, dropped, logged once
+                if bad == 1:
+                    typer.echo(f"teach: dropping a bad frame ({e})", err=True)
+                continue
+            if frame is not None and frame.robot_id == bus.robot_id and run.add(frame):
+                typer.echo(f"teach: frame {len(run.frames)} at {run.travelled:.2f} m")
+        chan.close()
+    try:
+        trav = run.traversal(scene_seed)
+        path = save_traversal(output, trav)
+    except (ValueError, TraversalError) as e:
+        raise SystemExit(f"teach: {e}") from e
+    typer.echo(
+        f"teach: {path}: {len(trav.poses)} frames over {run.travelled:.2f} m "
+        f"({run.seen} received, {bad} bad, {run.skipped_shape} of another size)"
+    )

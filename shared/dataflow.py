@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from shared import keys
-from shared.messages import Goal, Intent, IntentSelect, SimReset
+from shared.messages import Goal, Intent, IntentSelect, SimReset, VelocityCommand
 from shared.service import Logic
 
 
@@ -35,6 +35,7 @@ OPERATOR = Node(
         keys.INTENT_SELECT: IntentSelect.__name__,
         keys.intent("operator"): Intent.__name__,
         keys.SIM_RESET: SimReset.__name__,
+        keys.TELEOP: VelocityCommand.__name__,
     },
 )
 

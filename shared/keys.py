@@ -16,6 +16,7 @@ CMD = "safety/cmd"
 GOAL = "goal"
 SIM_TRUTH = "sim/truth"
 SIM_RESET = "sim/reset"
+TELEOP = "teleop/cmd"  # operator (v, w) from `intentreact teleop`; safety clamps and checks it
 
 HEALTH_ALL = "health/*"
 STATS_ALL = "stats/*"

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-PACKAGES = ("shared", "services", "training", "evaluation", "intentreact")
+PACKAGES = ("shared", "services", "training", "evaluation", "intentreact", "recording")
 LINT = Path(sys.executable).with_name("lint-imports")
 
 

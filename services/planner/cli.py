@@ -1,5 +1,5 @@
-"""CLI of the planner area: `map_app` (map build) and `intent_app` (intent use / set / say),
-mounted by intentreact/cli.py."""
+"""CLI of the planner area: `map_app` (map build), `intent_app` (intent use / set / say) and
+`goal_app` (goal set), mounted by intentreact/cli.py."""
 
 from __future__ import annotations
 
@@ -14,6 +14,15 @@ map_app = typer.Typer(
 intent_app = typer.Typer(
     help="Intent sources: select one, set the operator's, speak a route.", no_args_is_help=True
 )
+
+goal_app = typer.Typer(
+    help="Navigation goal: the object the planner plans to.", no_args_is_help=True
+)
+
+
+@goal_app.callback()
+def _goal_group() -> None:
+    """Navigation goal (a group so `goal set` reads as it is documented)."""
 
 
 @map_app.callback()
@@ -159,3 +168,57 @@ def intent_say(
                 ),
             )
     typer.echo("done")
+
+
+def resolve_goal(topo, object_id: int | None, category: str | None) -> int:
+    """The goal object of the map: `object_id` checked against it, or the object of
+    `category`. Raises ValueError with what the map offers."""
+    from shared.conventions import FIRST_OBJECT_ID
+
+    objects = sorted({int(i) for i in topo.node_instance.tolist() if i >= FIRST_OBJECT_ID})
+    shown = ", ".join(map(str, objects[:30])) + (" ..." if len(objects) > 30 else "")
+    if category is not None:
+        # The teach-run file and the map keep instance ids only (no class labels): there is
+        # nothing to resolve a category against until a segmenter labels the teach frames.
+        raise ValueError(
+            f"map {topo.source or '?'} records no object categories, so --category "
+            f"{category!r} cannot be resolved; use --object ID (objects in the map: {shown})"
+        )
+    if object_id not in objects:
+        raise ValueError(
+            f"object {object_id} is not in map {topo.source or '?'} (objects: {shown})"
+        )
+    return int(object_id)
+
+
+@goal_app.command("set")
+def goal_set(
+    object_id: int = typer.Option(None, "--object", help="goal object (instance id in the map)"),
+    category: str = typer.Option(None, "--category", help="goal by category name"),
+    map_path: Path = typer.Option(
+        None, "--map", help="map to plan on (sent with the goal; checks the object is in it)"
+    ),
+    connect: str = ConnectOpt,
+    robot_id: str = RobotOpt,
+) -> None:
+    """Publish a Goal on the `goal` key: the planner (and perception) switch to it live."""
+    from shared import keys
+    from shared.mapfile import load_map
+    from shared.messages import Goal
+    from shared.topomap import MapError
+
+    if (object_id is None) == (category is None):
+        raise SystemExit("goal set: give exactly one of --object ID or --category NAME")
+    if map_path is not None:
+        try:
+            goal = resolve_goal(load_map(map_path), object_id, category)
+        except (MapError, ValueError) as e:
+            raise SystemExit(f"goal set: {e}") from e
+    elif category is not None:
+        raise SystemExit("goal set: --category needs --map MAP (categories are the map's)")
+    else:
+        goal = object_id
+    msg = Goal(object_id=goal, map_path=str(map_path.resolve()) if map_path else None)
+    with _bus(connect, robot_id) as bus:
+        bus.publish(keys.GOAL, msg)
+    typer.echo(f"goal -> object {goal}" + (f" on {map_path}" if map_path else ""))

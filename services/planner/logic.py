@@ -196,6 +196,8 @@ class PlannerLogic(Logic):
             "map": self.map_key[0] if self.map_key else "",
             "nodes": self.topo.num_nodes if self.topo else 0,
             "goal": self.goal_object,
+            "plan": self.plan is not None,
+            "reachable_nodes": int(np.isfinite(self.plan.distance).sum()) if self.plan else 0,
             "dijkstra_ms": round(self.dijkstra_ms, 3),
             "error": self.last_error,
         }

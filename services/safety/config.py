@@ -45,6 +45,7 @@ class SafetyConfig(ServiceConfig):
     tick_hz: float = Field(20.0, gt=0)
     waypoint_timeout_s: float = Field(0.5, gt=0)
     depth_timeout_s: float = Field(0.5, gt=0)
+    teleop_timeout_s: float = Field(0.5, gt=0)  # operator commands older than this: stop
     publish_bev: bool = True
     bev_downsample: int = Field(2, ge=1)
 

@@ -34,6 +34,7 @@ class SafetyLogic(Logic):
         self.inputs = {
             keys.FRAME: (CameraFrame, "latest"),
             keys.WAYPOINTS: (Waypoints, "latest"),
+            keys.TELEOP: (VelocityCommand, "latest"),
         }
         self.tick_hz = cfg.tick_hz
         spec = GridSpec(cfg.cell, cfg.forward, cfg.behind, cfg.lateral)
@@ -67,6 +68,9 @@ class SafetyLogic(Logic):
         self._last_stamp: float | None = None
         self._frame_seq: int | None = None
         self._pending: Waypoints | None = None  # waypoints whose own frame is not here yet
+        self._depth_missing = False  # the latest frame had no valid depth pixel
+        self._teleop: VelocityCommand | None = None
+        self._teleop_at = -np.inf
         self.waited_for_frame = 0
         self.reasons: Counter[str] = Counter()
 
@@ -79,13 +83,22 @@ class SafetyLogic(Logic):
             self.memory.add(self.bev.obstacle_xy, msg.pose, msg.stamp)
             self._frame_at = now
             self._frame_seq = msg.seq
+            # A camera without depth sends zeros: nothing seen means no free space, not the
+            # blind zone's assumed-free disc (which alone would let the robot creep forward).
+            self._depth_missing = not bool(np.any(msg.depth > 0.01))
             if self._pending is not None and self._pending.seq <= msg.seq:
                 self._pending = None
                 return [(keys.CMD, self._command(now))]
             return []
+        if key == keys.TELEOP:
+            assert isinstance(msg, VelocityCommand)
+            self._teleop, self._teleop_at = msg, now
+            return [(keys.CMD, self._teleop_command(msg, now))]
         if key == keys.WAYPOINTS:
             assert isinstance(msg, Waypoints)
             self._waypoints, self._waypoints_at = msg, now
+            if self._teleop_fresh(now):
+                return []  # the operator drives; the controller's waypoints wait
             fresh = not self._stale_reason(now)  # a stop is decided at once, never held
             if fresh and self._frame_seq is not None and msg.seq > self._frame_seq:
                 # The waypoints overtook the frame they derive from (it reaches this process
@@ -103,6 +116,9 @@ class SafetyLogic(Logic):
 
     def tick(self, now: float) -> Out:
         """Watchdog: while an input is stale, send a stop every tick (the base keeps braking)."""
+        if self._teleop_fresh(now):
+            reason = self._depth_reason(now)
+            return [(keys.CMD, self._stop(reason, now))] if reason else []
         reason = self._stale_reason(now)
         return [(keys.CMD, self._stop(reason, now))] if reason else []
 
@@ -128,9 +144,44 @@ class SafetyLogic(Logic):
             return "controller_lost"
         if self._waypoints is None or now - self._waypoints_at > self.cfg.waypoint_timeout_s:
             return "stale_waypoints"
+        return self._depth_reason(now)
+
+    def _depth_reason(self, now: float) -> str:
         if self.bev is None or now - self._frame_at > self.cfg.depth_timeout_s:
             return "stale_depth"
+        if self._depth_missing:
+            return "no_depth"
         return ""
+
+    def _teleop_fresh(self, now: float) -> bool:
+        return self._teleop is not None and now - self._teleop_at <= self.cfg.teleop_timeout_s
+
+    def _teleop_command(self, msg: VelocityCommand, now: float) -> VelocityCommand:
+        """The operator's (v, w) through the same limits as the controller's: clamped to
+        v_max / w_max, forward only (the camera does not see behind the robot), slowed or
+        stopped by the arc check on the BEV; stale or missing depth stops."""
+        reason = self._depth_reason(now)
+        if reason:
+            return self._stop(reason, now)
+        w = float(np.clip(msg.w, -self.cfg.w_max, self.cfg.w_max))
+        v = float(np.clip(msg.v, 0.0, self.cfg.v_max))
+        v_safe = limit_speed(self.bev, v, w, self.cfg.brake_horizon_s)
+        reason = "teleop" if v_safe == v else "teleop+slowed"
+        self._previous = (v_safe, w)
+        self.reasons[reason] += 1
+        return VelocityCommand(
+            robot_id=self.cfg.bus.robot_id,
+            seq=self._frame_seq or 0,
+            stamp=now,
+            v=v_safe,
+            w=w,
+            raw_waypoint=(0.0, 0.0),
+            refined_waypoint=(0.0, 0.0),
+            refined=v_safe != v,
+            stopped=False,
+            reason=reason,
+            bev=self._bev_image(),
+        )
 
     def _command(self, now: float) -> VelocityCommand:
         reason = self._stale_reason(now)

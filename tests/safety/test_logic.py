@@ -152,3 +152,18 @@ def test_waypoints_that_overtake_their_frame_wait_for_it() -> None:
     assert got.reason == want.reason == "pulled_back"
     assert (got.v, got.w, got.refined_waypoint) == (want.v, want.w, want.refined_waypoint)
     assert late.stats_extra()["waited_for_frame"] == 1
+
+
+def test_teleop_goes_through_the_limits_the_arc_check_and_the_watchdog() -> None:
+    logic = SafetyLogic(SafetyConfig(teleop_timeout_s=0.5))
+    logic.handle(keys.FRAME, camera([], 1, 0.0), 0.0)
+    cmd = only_cmd(logic.handle(keys.TELEOP, VelocityCommand(v=3.0, w=-5.0), 0.0))
+    assert (cmd.v, cmd.w, cmd.reason, cmd.stopped) == (0.5, -1.0, "teleop", False)  # clamped
+    assert only_cmd(logic.handle(keys.TELEOP, VelocityCommand(v=-0.3, w=0.0), 0.1)).v == 0.0
+    assert logic.tick(0.2) == []  # fresh operator command, fresh depth: quiet
+    # controller waypoints wait while the operator drives
+    assert logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 1, 0.2), 0.2) == []
+    logic.handle(keys.FRAME, camera([Box(0.5, 0.8, -5, 5)], 2, 0.3), 0.3)
+    cmd = only_cmd(logic.handle(keys.TELEOP, VelocityCommand(v=0.5, w=0.0), 0.3))
+    assert cmd.v < 0.5 and cmd.reason == "teleop+slowed"  # wall ahead
+    assert only_cmd(logic.tick(0.9)).stopped  # the operator went quiet: stop
