@@ -69,6 +69,8 @@ def scripted_keys(script: list[tuple[str, float]]) -> Callable[[float], Iterator
     for k, hold in script:
         due.append((t, k))
         t += hold
+    if not due or due[-1][1] != "q":
+        due.append((t, "q"))  # a script ends the drive (and stops the robot) when it ends
     start: list[float] = []
 
     def poll(_timeout: float) -> Iterator[str]:
