@@ -120,3 +120,26 @@ def test_teleop_teach_map_goal_against_the_realtime_sim(cluster, tmp_path):
         s = wait_until(planned, 15, "the planner's plan")
         assert s.extra["map"] == str(map_path.resolve()) and s.extra["reachable_nodes"] > 0
         assert s.extra["error"] == "", json.dumps(s.extra)
+
+
+def test_teleop_keys_and_script():
+    import pytest
+
+    from recording.teleop import ScriptError, TeleopState, drive, parse_script, scripted_keys
+
+    assert parse_script("w w:1.5 space x q") == [
+        ("w", 0.0),
+        ("w", 1.5),
+        (" ", 0.0),
+        ("x", 0.0),
+        ("q", 0.0),
+    ]
+    with pytest.raises(ScriptError, match="key must be"):
+        parse_script("z")
+    s = TeleopState()
+    for ch in "wwwwwwwaaaaaa":
+        s.key(ch)
+    assert (s.v, s.w) == (0.5, 1.0)  # capped
+    sent: list[tuple[float, float]] = []
+    end = drive(lambda v, w: sent.append((v, w)), scripted_keys(parse_script("w a:0.2")), 50.0)
+    assert end.quit and sent[-1] == (0.0, 0.0) and (0.1, 0.25) in sent  # ends stopped
