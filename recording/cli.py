@@ -48,6 +48,7 @@ def record(
     compression: str = typer.Option("zstd", help="zstd | lz4 | none"),
     max_queue: int = typer.Option(4096, help="samples waiting for the writer before drops"),
     max_queue_mb: int = typer.Option(256, help="MB waiting for the writer before drops"),
+    nice: int = typer.Option(10, help="CPU niceness of the recorder (0: as the services)"),
     connect: str | None = ConnectOpt,
     robot_id: str | None = RobotOpt,
 ) -> None:
@@ -56,7 +57,16 @@ def record(
         return
     if output is None:
         raise typer.BadParameter("give -o/--output FILE.mcap (or a subcommand: info)")
+    import os
+
     from recording.record import Recorder, run_until_signal
+
+    if nice > 0:
+        # Background work: on a small robot computer the recorder wakes on the very frames the
+        # control loop is processing; a lower priority lets the loop go first (a recorder
+        # that falls behind drops and counts, it never grows). Set before the session opens,
+        # so Zenoh's threads and the writer thread inherit it (niceness is per thread).
+        os.nice(nice)
 
     with bus_for(connect, robot_id) as bus:
         try:

@@ -25,11 +25,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import zenoh
 from mcap.writer import CompressionType, Writer
 
 from recording.payload import UNKNOWN, peek
 from shared import keys
-from shared.bus import Bus
+from shared.bus import Bus, payload_bytes
 
 log = logging.getLogger("intentreact.record")
 
@@ -60,29 +61,52 @@ class RecordStats:
 
 class BoundedQueue:
     """Samples waiting for the writer, capped in count and bytes: `put` never blocks the
-    Zenoh callback thread; it drops (and reports it) when either cap is reached."""
+    Zenoh callback thread; it drops (and reports it) when either cap is reached.
 
-    def __init__(self, max_items: int, max_bytes: int) -> None:
+    `take` hands out a batch once the traffic pauses for `quiet_s`: on a robot the messages
+    come in bursts (a frame, then each stage's output within a few milliseconds), and the
+    writer's copying and compressing in that burst would compete for the CPU with the very
+    stages that burst is made of. A batch is never held longer than `max_hold_s`, nor past
+    half of either cap, so a busy bus still drains."""
+
+    def __init__(
+        self, max_items: int, max_bytes: int, quiet_s: float = 0.02, max_hold_s: float = 0.5
+    ) -> None:
         self._cond = threading.Condition()
-        self._items: deque[tuple[str, bytes, int]] = deque()
+        self._items: deque[tuple[str, Any, int]] = deque()  # key, payload, log time
         self._bytes = 0
+        self._last_put = 0.0
+        self._closing = False
         self.max_items = max_items
         self.max_bytes = max_bytes
+        self.quiet_s = quiet_s
+        self.max_hold_s = max_hold_s
 
-    def put(self, item: tuple[str, bytes, int]) -> bool:
+    def put(self, item: tuple[str, Any, int]) -> bool:
         with self._cond:
             n = len(item[1])
             if len(self._items) >= self.max_items or self._bytes + n > self.max_bytes:
                 return False
             self._items.append(item)
             self._bytes += n
-            self._cond.notify()
+            self._last_put = time.monotonic()
+            if len(self._items) == 1:  # only an idle writer needs waking; it polls the rest
+                self._cond.notify()
             return True
 
-    def take(self, timeout: float) -> list[tuple[str, bytes, int]]:
+    def _hold(self) -> bool:
+        if self._closing or not self._items:
+            return False
+        full = len(self._items) * 2 >= self.max_items or self._bytes * 2 >= self.max_bytes
+        return not full and time.monotonic() - self._last_put < self.quiet_s
+
+    def take(self, timeout: float) -> list[tuple[str, Any, int]]:
         with self._cond:
             if not self._items:
                 self._cond.wait(timeout)
+            deadline = time.monotonic() + self.max_hold_s
+            while self._hold() and time.monotonic() < deadline:
+                self._cond.wait(self.quiet_s)
             out = list(self._items)
             self._items.clear()
             self._bytes = 0
@@ -92,7 +116,9 @@ class BoundedQueue:
         return len(self._items)
 
     def wake(self) -> None:
+        """Stop holding batches (the recorder is stopping) and wake the writer."""
         with self._cond:
+            self._closing = True
             self._cond.notify_all()
 
 
@@ -183,11 +209,14 @@ class Recorder:
         self.started = time.time()
         self.error: BaseException | None = None
 
-    def _on_sample(self, suffix: str, payload: bytes) -> None:
-        # Zenoh's callback thread: no decoding, no I/O, never blocks.
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        # Zenoh's callback thread: no copy, no decoding, no I/O, never blocks. The payload
+        # stays a zenoh buffer (a frame's shared-memory chunk, say) until the writer copies
+        # it out in a quiet moment.
         self.stats.received += 1
-        if not self.queue.put((suffix, payload, time.time_ns())):
-            self.stats.dropped[suffix] += 1
+        key = str(sample.key_expr)
+        if not self.queue.put((key, sample.payload, time.time_ns())):
+            self.stats.dropped[keys.suffix_of(self.bus.robot_id, key)] += 1
             if not self._logged_drop:
                 self._logged_drop = True
                 log.warning("record: writer behind, dropping samples (counted per key)")
@@ -198,8 +227,9 @@ class Recorder:
         try:
             while True:
                 batch = self.queue.take(0.1)
-                for suffix, payload, log_ns in batch:
-                    self.sink.write(suffix, payload, log_ns, self.stats)
+                for key, payload, log_ns in batch:
+                    suffix = keys.suffix_of(self.bus.robot_id, key)
+                    self.sink.write(suffix, payload_bytes(payload), log_ns, self.stats)
                 if not batch and self._stop.is_set():
                     return
         except BaseException as e:  # a full disk: keep it for stop() to report
@@ -208,7 +238,7 @@ class Recorder:
 
     def start(self) -> Recorder:
         self._thread.start()
-        self._sub = self.bus.subscribe(self.pattern, self._on_sample)
+        self._sub = self.bus.session.declare_subscriber(self.bus.key(self.pattern), self._on_sample)
         return self
 
     def stop(self) -> RecordStats:
