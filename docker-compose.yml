@@ -69,3 +69,14 @@ services:
       IR_ROBOT_ID: robot0
       IR_VIZ_HOST: 0.0.0.0
       IR_VIZ_MAP_PATH: data/map.irmap
+
+  camera:  # the real robot's camera instead of the simulator: --profile camera
+    <<: *service
+    profiles: ["camera"]
+    command: ["python", "-m", "services.camera"]
+    devices: ["/dev/video0:/dev/video0"]
+    environment:
+      IR_CONNECT: '["tcp/router:7447"]'
+      IR_ROBOT_ID: robot0
+      IR_CAMERA_SOURCE: "0"
+      IR_CAMERA_DEPTH_PATH: ""
