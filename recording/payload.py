@@ -15,14 +15,14 @@ UNKNOWN = "unknown"  # schema name of a payload whose header does not decode
 @dataclass(frozen=True)
 class Header:
     schema: str  # message class name, or UNKNOWN
-    version: int  # schema_version, 0 when unknown
+    version: str  # schema version "major.minor", "0.0" when unknown
     seq: int
     sent: float  # the publishing stage's send time (0.0 when unknown)
     stamp: float
     robot_id: str
 
 
-UNKNOWN_HEADER = Header(UNKNOWN, 0, 0, 0.0, 0.0, "")
+UNKNOWN_HEADER = Header(UNKNOWN, "0.0", 0, 0.0, 0.0, "")
 
 
 def _split(payload: bytes) -> tuple[memoryview, memoryview] | None:
@@ -49,6 +49,13 @@ def _num(v: Any, kind: type, default: Any) -> Any:
     return v if isinstance(v, kind) and not isinstance(v, bool) else default
 
 
+def _version(v: Any) -> str:
+    """The codec writes [major, minor]; anything else is unknown."""
+    if isinstance(v, list) and len(v) == 2 and all(type(x) is int for x in v):
+        return f"{v[0]}.{v[1]}"
+    return "0.0"
+
+
 def peek(payload: bytes) -> Header:
     """The header fields of a codec payload; UNKNOWN_HEADER when it is not one."""
     parts = _split(payload)
@@ -57,7 +64,7 @@ def peek(payload: bytes) -> Header:
         return UNKNOWN_HEADER
     return Header(
         schema=obj["schema"],
-        version=_num(obj.get("schema_version"), int, 0),
+        version=_version(obj.get("schema_version")),
         seq=_num(obj.get("seq"), int, 0),
         sent=float(_num(obj.get("sent"), (int, float), 0.0)),
         stamp=float(_num(obj.get("stamp"), (int, float), 0.0)),

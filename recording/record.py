@@ -135,7 +135,7 @@ class McapSink:
         self._channels: dict[tuple[str, str, int], int] = {}
         self._finished = False
 
-    def _channel(self, suffix: str, schema: str, version: int) -> int:
+    def _channel(self, suffix: str, schema: str, version: str) -> int:
         ck = (suffix, schema, version)
         cid = self._channels.get(ck)
         if cid is None:
