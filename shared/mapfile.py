@@ -62,6 +62,7 @@ def save_map(topo: TopoMap, path: str | Path) -> Path:
             "scene_seed": topo.scene_seed,
             "builder_version": topo.builder_version,
             "source": topo.source,
+            "categories": {str(k): v for k, v in topo.categories.items()},
         },
         "arrays": arrays,
     }
@@ -104,6 +105,7 @@ def load_map(path: str | Path) -> TopoMap:
             scene_seed=int(meta["scene_seed"]),
             builder_version=str(meta["builder_version"]),
             source=str(path),
+            categories={int(k): str(v) for k, v in meta.get("categories", {}).items()},
         )
     except (KeyError, TypeError, IndexError) as exc:
         raise MapError(f"map file {path}: missing field {exc}; rebuild the map") from exc

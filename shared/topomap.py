@@ -71,6 +71,7 @@ class TopoMap:
     scene_seed: int
     builder_version: str = BUILDER_VERSION
     source: str = ""  # traversal file it was built from, for messages
+    categories: dict[int, str] = field(default_factory=dict)  # object id -> name, when known
     _by_image: list[np.ndarray] | None = field(default=None, repr=False, compare=False)
 
     @property

@@ -7,7 +7,8 @@ TraversalError naming the file.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,9 @@ class Traversal:
     camera_height: float
     scene_seed: int
     version: int = FORMAT_VERSION
+    # instance id -> category name, when the source knows it (the simulator does; a real
+    # camera without a classifier does not); optional in the file, {} when absent
+    categories: dict[int, str] = field(default_factory=dict)
 
 
 _DTYPES = {
@@ -55,6 +59,7 @@ def save_traversal(path: str | Path, trav: Traversal) -> Path:
             intrinsics=trav.intrinsics,
             camera_height=np.float64(trav.camera_height),
             scene_seed=np.int64(trav.scene_seed),
+            categories=np.array(json.dumps({str(k): v for k, v in trav.categories.items()})),
         )
     except OSError as e:
         raise TraversalError(f"cannot write traversal {path}: {e}") from e
@@ -108,4 +113,14 @@ def load_traversal(path: str | Path) -> Traversal:
         float(data["camera_height"]),
         int(data["scene_seed"]),
         int(data["version"]),
+        _categories(data.get("categories"), path),
     )
+
+
+def _categories(raw: np.ndarray | None, path: Path) -> dict[int, str]:
+    if raw is None:
+        return {}
+    try:
+        return {int(k): str(v) for k, v in json.loads(str(raw)).items()}
+    except (ValueError, AttributeError) as e:
+        raise TraversalError(f"traversal {path}: categories are not an id -> name map ({e})") from e

@@ -222,6 +222,11 @@ def build_map(
         scene_seed=int(traversal.scene_seed),
         builder_version=BUILDER_VERSION,
         source=source,
+        categories={
+            int(i): name
+            for i in set(instances)
+            if (name := getattr(traversal, "categories", {}).get(int(i))) is not None
+        },
     )
     topo.check()
     return topo

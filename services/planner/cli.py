@@ -178,11 +178,23 @@ def resolve_goal(topo, object_id: int | None, category: str | None) -> int:
     objects = sorted({int(i) for i in topo.node_instance.tolist() if i >= FIRST_OBJECT_ID})
     shown = ", ".join(map(str, objects[:30])) + (" ..." if len(objects) > 30 else "")
     if category is not None:
-        # The teach-run file and the map keep instance ids only (no class labels): there is
-        # nothing to resolve a category against until a segmenter labels the teach frames.
+        if not topo.categories:  # e.g. a real camera's teach run: no classifier named them
+            raise ValueError(
+                f"map {topo.source or '?'} records no object categories, so --category "
+                f"{category!r} cannot be resolved; use --object ID (objects in the map: {shown})"
+            )
+        hits = sorted(i for i in objects if topo.categories.get(i) == category)
+        if len(hits) == 1:
+            return hits[0]
+        if hits:
+            raise ValueError(
+                f"{len(hits)} objects of category {category!r} in map {topo.source or '?'}: "
+                f"{hits}; choose one with --object ID"
+            )
+        names = sorted({topo.categories[i] for i in objects if i in topo.categories})
         raise ValueError(
-            f"map {topo.source or '?'} records no object categories, so --category "
-            f"{category!r} cannot be resolved; use --object ID (objects in the map: {shown})"
+            f"no object of category {category!r} in map {topo.source or '?'}; "
+            f"categories there: {', '.join(names)}"
         )
     if object_id not in objects:
         raise ValueError(

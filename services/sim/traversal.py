@@ -60,4 +60,5 @@ def render_traversal(
         intrinsics=np.asarray(sim.cfg.intrinsics, dtype=np.float64),
         camera_height=float(h),
         scene_seed=int(sim.scene.seed),
+        categories=dict(sim.scene.categories),
     )

@@ -134,3 +134,26 @@ def test_gt_perception_and_planner_on_a_frame_of_the_teach_route(world, built):
         assert g.intent_valid and g.subgoal_from in ("matched", "localized")
         assert g.remaining == pytest.approx(planner.plan.distance[g.subgoal_node])
     assert checked >= 5
+
+
+def test_categories_travel_from_the_sim_to_the_map_and_resolve_a_goal(world, built):
+    """The sim's teach run names its instances; the saved traversal and the built map keep
+    the names of the objects in the map, so `goal set --category` can resolve them."""
+    from services.planner.cli import resolve_goal
+
+    scene, _, _, _ = world
+    _, topo = built
+    mapped = {int(i) for i in topo.node_instance.tolist() if i >= 10}
+    assert mapped and set(topo.categories) == mapped
+    assert all(topo.categories[i] == scene.categories[i] for i in mapped)
+    counts: dict[str, list[int]] = {}
+    for i in sorted(mapped):
+        counts.setdefault(topo.categories[i], []).append(i)
+    unique = next(c for c, ids in counts.items() if len(ids) == 1)
+    assert resolve_goal(topo, None, unique) == counts[unique][0]
+    with pytest.raises(ValueError, match="categories there:"):
+        resolve_goal(topo, None, "spaceship")
+    shared_cat = next((c for c, ids in counts.items() if len(ids) > 1), None)
+    if shared_cat is not None:
+        with pytest.raises(ValueError, match="choose one with --object"):
+            resolve_goal(topo, None, shared_cat)
