@@ -19,7 +19,6 @@ import numpy as np
 
 from services.planner.builder import build_map, delaunay_edges
 from services.planner.config import PlannerConfig
-from services.planner.graph import adjacency, plan_on
 from services.planner.guidance import frame_guidance
 from services.planner.logic import PlannerLogic
 from services.planner.synthetic import corridor_traversal
@@ -27,6 +26,7 @@ from shared import keys
 from shared.mapfile import save_map
 from shared.messages import PerceptionObjects
 from shared.topomap import PackedMasks, TopoMap
+from shared.topoplan import adjacency, plan_on
 
 
 def synthetic_map(n_nodes: int, per_image: int = 12, seed: int = 0) -> TopoMap:

@@ -37,12 +37,12 @@ def test_import_rule_fails_on_a_deliberate_violation(tmp_path):
     shutil.copy(REPO / "pyproject.toml", tmp_path / "pyproject.toml")
     victim = tmp_path / "services" / "safety" / "logic.py"
     victim.write_text(
-        victim.read_text() + "\nfrom services.planner.graph import adjacency  # noqa\n"
+        victim.read_text() + "\nfrom services.planner.guidance import frame_guidance  # noqa\n"
     )
     r = _lint(tmp_path)
     assert r.returncode != 0, r.stdout
     assert "services are independent of each other BROKEN" in r.stdout, r.stdout
-    assert "services.safety.logic -> services.planner.graph" in r.stdout, r.stdout
+    assert "services.safety.logic -> services.planner.guidance" in r.stdout, r.stdout
 
 
 def _loaded_by(module: str) -> set[str]:

@@ -9,9 +9,9 @@ from typing import Literal
 
 import numpy as np
 
-from services.planner.graph import NO_NODE, Plan
 from shared.geometry import bearing, wrap_angle
 from shared.topomap import TopoMap
+from shared.topoplan import NO_NODE, Plan
 
 SubgoalFrom = Literal["matched", "localized", "none"]
 

@@ -17,7 +17,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from services.planner.config import PlannerConfig
-from services.planner.graph import Plan, adjacency, plan_to_object
 from services.planner.guidance import frame_guidance, goal_direction, max_finite
 from shared import keys
 from shared.geometry import unit
@@ -25,6 +24,7 @@ from shared.mapfile import load_map
 from shared.messages import Goal, Guidance, Intent, Message, PerceptionObjects
 from shared.service import Logic
 from shared.topomap import MapError, TopoMap
+from shared.topoplan import Plan, adjacency, plan_to_object
 
 log = logging.getLogger("intentreact.planner")
 

@@ -8,8 +8,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from services.planner.graph import NO_NODE, adjacency, plan_on
 from shared.topomap import MapError
+from shared.topoplan import NO_NODE, adjacency, plan_on
 
 
 def random_graph(rng: np.random.Generator, n: int, e: int, zero_frac: float):

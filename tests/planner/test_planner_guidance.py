@@ -10,7 +10,6 @@ import pytest
 
 from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
-from services.planner.graph import NO_NODE, plan_to_object
 from services.planner.guidance import frame_guidance
 from services.planner.logic import PlannerLogic
 from services.planner.synthetic import corridor_traversal
@@ -21,6 +20,7 @@ from shared.geometry import heading_world_to_robot as world_to_robot
 from shared.geometry import wrap_angle as wrap
 from shared.mapfile import save_map
 from shared.messages import Goal, Guidance, Intent, PerceptionObjects
+from shared.topoplan import NO_NODE, plan_to_object
 
 
 @pytest.mark.parametrize(

@@ -10,10 +10,10 @@ import pytest
 from scipy.sparse.csgraph import connected_components
 
 from services.planner.builder import build_map, delaunay_edges
-from services.planner.graph import adjacency
 from services.planner.synthetic import corridor_traversal
 from shared.mapfile import load_map, save_map
 from shared.topomap import MapError
+from shared.topoplan import adjacency
 
 
 @pytest.fixture(scope="module")

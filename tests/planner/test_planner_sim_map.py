@@ -13,7 +13,6 @@ from services.perception.config import PerceptionConfig
 from services.perception.logic import PerceptionLogic
 from services.planner.cli import map_app
 from services.planner.config import PlannerConfig
-from services.planner.graph import adjacency, plan_to_object
 from services.planner.logic import PlannerLogic
 from services.sim.episodes import make_episodes
 from services.sim.scene import STRUCTURE_IDS, generate_scene
@@ -22,6 +21,7 @@ from services.sim.world import Simulator
 from shared import keys
 from shared.mapfile import load_map
 from shared.messages import CameraFrame
+from shared.topoplan import adjacency, plan_to_object
 from shared.traversal import save_traversal
 from tests.planner.test_planner_map import brute_force_delaunay
 
