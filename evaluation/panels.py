@@ -9,9 +9,9 @@ import math
 import cv2
 import numpy as np
 
-from services.controller.costmap import OUTLIER_NORM, normalise_distances
 from services.safety.config import SafetyConfig
 from shared.messages import CameraFrame, Guidance, VelocityCommand, Waypoints
+from shared.topoplan import OUTLIER_NORM, normalise_distances
 
 PANEL = (240, 320)  # rows, cols of each panel
 

@@ -4,6 +4,9 @@ reversed graph (scipy.sparse.csgraph), cached per (map, goal) by the caller.
 Zero-weight edges (same object in two images) must survive: the CSR matrix is built by hand
 so they stay *explicit stored zeros* (scipy treats them as edges); duplicates are reduced to
 their minimum first, because scipy's coo->csr conversion would sum them.
+
+`normalise_distances` is the per-image min-max normalisation of those distances that the
+controller's costmap encodes and every view of it (viz, step panels) shows.
 """
 
 from __future__ import annotations
@@ -100,3 +103,25 @@ def plan_to_object(topo: TopoMap, goal_object: int, adj: sp.csr_array | None = N
     if adj is None:
         adj = adjacency(topo.num_nodes, topo.edge_src, topo.edge_dst, topo.edge_weight)
     return plan_on(adj, goal_nodes, goal_object)
+
+
+# Normalised value given to outliers: outside the [0, 1] range of valid distances so the
+# lowest-frequency pair (monotonic over [0, 1]) separates it from every valid distance.
+OUTLIER_NORM = 1.5
+
+
+def normalise_distances(distances: np.ndarray, outlier: float) -> np.ndarray:
+    """Min-max normalise valid distances to [0, 1]; outliers (>= outlier, non-finite) -> OUTLIER_NORM.
+
+    The nearest visible instance maps to 0 and the farthest valid one to 1; when all valid
+    distances are equal they all map to 0 (each is as good as the best).
+    """
+    d = np.asarray(distances, dtype=np.float64).reshape(-1)
+    is_outlier = ~np.isfinite(d) | (d >= outlier)
+    out = np.full(d.shape, OUTLIER_NORM, dtype=np.float64)
+    valid = d[~is_outlier]
+    if valid.size:
+        lo, hi = valid.min(), valid.max()
+        span = hi - lo
+        out[~is_outlier] = (valid - lo) / span if span > 0 else 0.0
+    return out

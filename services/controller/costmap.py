@@ -9,30 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from shared.topoplan import OUTLIER_NORM, normalise_distances  # noqa: F401 (re-exported)
+
 N_CHANNELS = 8
-# Normalised value given to outliers: outside the [0, 1] range of valid distances so the
-# lowest-frequency pair (monotonic over [0, 1]) separates it from every valid distance.
-OUTLIER_NORM = 1.5
 # Angular frequencies (pi/2) * 2^i: the first pair sweeps a quarter period over [0, 1],
 # so the encoding is injective on valid distances; the higher ones add resolution.
 FREQUENCIES = (np.pi / 2.0) * 2.0 ** np.arange(N_CHANNELS // 2)
-
-
-def normalise_distances(distances: np.ndarray, outlier: float) -> np.ndarray:
-    """Min-max normalise valid distances to [0, 1]; outliers (>= outlier, non-finite) -> OUTLIER_NORM.
-
-    The nearest visible instance maps to 0 and the farthest valid one to 1; when all valid
-    distances are equal they all map to 0 (each is as good as the best).
-    """
-    d = np.asarray(distances, dtype=np.float64).reshape(-1)
-    is_outlier = ~np.isfinite(d) | (d >= outlier)
-    out = np.full(d.shape, OUTLIER_NORM, dtype=np.float64)
-    valid = d[~is_outlier]
-    if valid.size:
-        lo, hi = valid.min(), valid.max()
-        span = hi - lo
-        out[~is_outlier] = (valid - lo) / span if span > 0 else 0.0
-    return out
 
 
 def encode(normalised: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 
 from shared.bev import FREE, INFLATED, OBSTACLE, UNKNOWN
+from shared.topoplan import OUTLIER_NORM, normalise_distances
 
 # Inferno ramp as RGB, index 255 = brightest; near the goal is bright (as the step figure).
 _INFERNO = cv2.applyColorMap(np.arange(256, dtype=np.uint8)[:, None], cv2.COLORMAP_INFERNO)[
@@ -29,15 +30,11 @@ ROBOT_RGB = (0, 255, 255)
 
 
 def normalise(distances: list[float], outlier: float) -> tuple[np.ndarray, np.ndarray]:
-    """(normalised in [0, 1], valid) per instance: min-max over the valid distances, which
-    are finite and below `outlier`; the nearest is 0, and all are 0 when they are equal."""
-    d = np.asarray(distances, np.float64).reshape(-1)
-    valid = np.isfinite(d) & (d < outlier)
-    norm = np.zeros(d.shape)
-    if valid.any():
-        lo, hi = d[valid].min(), d[valid].max()
-        norm[valid] = (d[valid] - lo) / (hi - lo) if hi > lo else 0.0
-    return norm, valid
+    """(normalised in [0, 1], valid) per instance, the controller's own normalisation
+    (shared.topoplan.normalise_distances): the nearest is 0, all are 0 when equal."""
+    norm = normalise_distances(np.asarray(distances, np.float64), outlier)
+    valid = norm != OUTLIER_NORM
+    return np.where(valid, norm, 0.0), valid
 
 
 def instance_colours(distances: list[float], outlier: float) -> np.ndarray:
