@@ -18,6 +18,17 @@ ConnectOpt = typer.Option(None, help="router endpoint (default: IR_CONNECT or tc
 RobotOpt = typer.Option(None, help="robot id, the key prefix (default: IR_ROBOT_ID or robot0)")
 
 
+def stop_on_signals():
+    """A threading.Event set by Ctrl-C or SIGTERM (the tools' one way to end cleanly)."""
+    import signal
+    import threading
+
+    stop = threading.Event()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
+    return stop
+
+
 def bus_for(connect: str | None, robot_id: str | None):
     """A bus from the environment's settings with the command line's overrides."""
     from shared.bus import Bus, BusSettings
@@ -111,14 +122,10 @@ def replay(
     robot_id: str | None = RobotOpt,
 ) -> None:
     """Republish a recording onto the same keys (under this robot id) with its timing."""
-    import signal
-    import threading
 
     from recording.replay import replay as run
 
-    stop = threading.Event()
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: stop.set())
+    stop = stop_on_signals()
     with bus_for(connect, robot_id) as bus:
         try:
             stats = run(bus, path, rate, keys_, loop, restamp, step_on or None, step_timeout, stop)
@@ -183,8 +190,6 @@ def teach_record(
 ) -> None:
     """Record a teach-run traversal from camera frames (and their poses) while the operator
     drives; Ctrl-C or SIGTERM writes it. Then: intentreact map build FILE -o map.irmap."""
-    import signal
-    import threading
     import time
 
     from recording.teach import TeachRun
@@ -193,9 +198,7 @@ def teach_record(
     from shared.messages import CameraFrame
     from shared.traversal import TraversalError, save_traversal
 
-    stop = threading.Event()
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: stop.set())
+    stop = stop_on_signals()
     run = TeachRun(spacing=spacing)
     bad = 0
     with bus_for(connect, robot_id) as bus:
