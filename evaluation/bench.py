@@ -48,8 +48,8 @@ class _Worker:
     """Per-process caches: one scene (simulator + geodesic + episodes) and loaded models."""
 
     def __init__(self, scene_version: int = 1) -> None:
-        self.seed: int | None = None
-        self.version = scene_version
+        self.version = scene_version  # of the scenes asked for; set per job by run_job
+        self.loaded: tuple[int, int] | None = None  # (seed, version) of the cached scene
         self.models: dict[Path, object] = {}
 
     def scene(self, seed: int):
@@ -57,10 +57,10 @@ class _Worker:
         from services.sim.scene import generate_scene
         from services.sim.world import Simulator
 
-        if self.seed != seed:
-            if self.seed is not None:
+        if self.loaded != (seed, self.version):
+            if self.loaded is not None:
                 self.sim.close()
-            self.seed = seed
+            self.loaded = (seed, self.version)
             self.scene_obj = generate_scene(seed, self.version)
             self.sim = Simulator(self.scene_obj)
             self.geo = Geodesic(self.scene_obj)
@@ -104,8 +104,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
     from services.sim.episodes import EpisodeError
 
     w = _W or _Worker()
-    if w.version != opts.scene_version:
-        w.__init__(opts.scene_version)  # a worker's caches hold one scene version's scenes
+    w.version = opts.scene_version
     method = method_registry.get(job.method)
     try:
         base = w.episode(job.scene_seed, job.task, job.index)
