@@ -30,13 +30,9 @@ sys.path.insert(0, str(REPO))
 
 from evaluation import methods  # noqa: E402
 from evaluation.session import StackSession  # noqa: E402
-from evaluation.stack import StackOptions, map_for, service_configs  # noqa: E402
+from evaluation.stack import StackOptions, imitate_map, service_configs  # noqa: E402
 from recording.info import info  # noqa: E402
 from services.sim.config import SimServiceConfig  # noqa: E402
-from services.sim.episodes import make_episodes  # noqa: E402
-from services.sim.geodesic import Geodesic  # noqa: E402
-from services.sim.scene import generate_scene  # noqa: E402
-from services.sim.world import Simulator  # noqa: E402
 from shared import codec, keys  # noqa: E402
 from shared.bus import Bus, BusSettings  # noqa: E402
 from shared.messages import CameraFrame, Intent, ServiceStats, SimReset, VelocityCommand  # noqa: E402
@@ -78,11 +74,7 @@ def stop_recorder(p: subprocess.Popen) -> str:
 
 def latency(seconds: float, segments: int, seed: int, tmp: Path, rec_args: list[str]) -> dict:
     method = methods.get("intentreact")
-    scene = generate_scene(seed)
-    sim, geo = Simulator(scene), Geodesic(scene)
-    ep = make_episodes(seed, "imitate", 1, geodesic=geo)[0]
-    map_path = map_for(ep, sim, REPO / "runs" / "maps")
-    sim.close()
+    ep, map_path = imitate_map(seed, REPO / "runs" / "maps")
     cfgs = service_configs(method, map_path, ep.goal_object, StackOptions(), lockstep=False)
     cfgs["sim"] = SimServiceConfig(
         mode="realtime", camera_hz=10.0, max_steps=100000, scene_seed=ep.scene_seed

@@ -51,6 +51,21 @@ def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
     return path
 
 
+def imitate_map(seed: int, cache_dir: Path) -> tuple[Episode, Path]:
+    """Scene `seed`'s first imitate episode and its teach-run map (built on first use)."""
+    from services.sim.episodes import make_episodes
+    from services.sim.geodesic import Geodesic
+    from services.sim.scene import generate_scene
+
+    scene = generate_scene(seed)
+    sim = Simulator(scene)
+    try:
+        ep = make_episodes(seed, "imitate", 1, geodesic=Geodesic(scene))[0]
+        return ep, map_for(ep, sim, cache_dir)
+    finally:
+        sim.close()
+
+
 def service_configs(
     method: Method, map_path: Path, goal_object: int, opts: StackOptions, lockstep: bool = True
 ) -> dict[str, ServiceConfig]:
@@ -59,6 +74,8 @@ def service_configs(
     # lock-step frames carry simulated time: no wall-clock staleness; and the world waits for
     # the command, so a slow step is never a lost input
     common = {"max_age_s": 0.0} if lockstep else {}
+    # nor intents held by wall-clock lifetimes: a frame without a valid intent gets none
+    hold = {"hold_planner_intent": not lockstep}
     timeouts = {"depth_timeout_s": 30.0, "waypoint_timeout_s": 30.0} if lockstep else {}
     return {
         "perception": PerceptionConfig(
@@ -77,6 +94,7 @@ def service_configs(
             method=method.controller,
             weights=method.weights_path or ControllerConfig().weights,
             threads=opts.threads,
+            **hold,
             **common,
         ),
         "safety": SafetyConfig(refine=method.refine, **timeouts, **common),

@@ -13,7 +13,7 @@ import zenoh.shm
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from shared import codec, keys
+from shared import clock, codec, keys
 from shared.messages import Message
 
 
@@ -150,7 +150,7 @@ class Bus:
             )
             self._publishers[suffix] = pub
         msg.robot_id = self.robot_id
-        msg.sent = time.time()
+        msg.sent = clock.now()
         payload = codec.encode(msg)
         pub.put(self._shm.wrap(payload))
         return payload

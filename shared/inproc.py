@@ -4,10 +4,9 @@ benchmark and tests use it to step the very same logic modules in lock-step."""
 
 from __future__ import annotations
 
-import time
 from collections import deque
 
-from shared import codec
+from shared import clock, codec
 from shared.messages import Message
 from shared.service import Logic, ServiceConfig, ServiceCore
 
@@ -29,7 +28,7 @@ class InProcess:
     def publish(
         self, key: str, msg: Message, now: float | None = None
     ) -> list[tuple[str, Message]]:
-        now = time.time() if now is None else now
+        now = clock.now() if now is None else now
         queue: deque[tuple[str, Message]] = deque([(key, msg)])
         out: list[tuple[str, Message]] = []
         while queue:
@@ -50,7 +49,7 @@ class InProcess:
         return out
 
     def tick(self, now: float | None = None) -> list[tuple[str, Message]]:
-        now = time.time() if now is None else now
+        now = clock.now() if now is None else now
         out = []
         for core in self.cores.values():
             if core.logic.tick_hz:

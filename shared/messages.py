@@ -7,11 +7,12 @@ the edge, before any logic sees it.
 
 from __future__ import annotations
 
-import time
 from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+
+from shared import clock
 
 # Every message class has its own (major, minor) schema version. Compatibility rule: a minor
 # bump only adds optional fields (with defaults); a reader accepts any minor of its major,
@@ -63,7 +64,7 @@ class Message(BaseModel):
 
     robot_id: str = ""  # injected by the runtime on publish (Bus.publish, InProcess.publish)
     seq: int = 0
-    stamp: float = Field(default_factory=time.time)
+    stamp: float = Field(default_factory=clock.now)
     sent: float = 0.0
 
     def __init_subclass__(cls, **kw: Any) -> None:

@@ -21,8 +21,9 @@ import numpy as np
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from shared import codec, keys
+from shared import clock, codec, keys
 from shared.bus import Bus, BusSettings
+from shared.freshness import Freshness
 from shared.messages import Message, ServiceStats
 
 Out = list[tuple[str, Message]]
@@ -36,7 +37,11 @@ class ServiceConfig(BaseSettings):
 
     bus: BusSettings = Field(default_factory=BusSettings)
     stats_period_s: float = Field(1.0, gt=0)
-    max_age_s: float = 2.0  # stream inputs older than this are stale; <= 0 disables
+    # a stream input that arrives this much later than its key's quickest recent delivery is
+    # stale (shared.freshness: judged on this host's clock only); <= 0 disables
+    max_age_s: float = 2.0
+    # run as if this host's clock were off by this many seconds (tests of clock-safe freshness)
+    clock_offset_s: float = Field(0.0, allow_inf_nan=False)
     log_level: str = "INFO"
 
 
@@ -94,7 +99,8 @@ class ServiceCore:
         self.counters = Counters()
         self.log = logging.getLogger(f"intentreact.{name}")
         self._logged: set[tuple[str, str]] = set()
-        self.started = time.time()
+        self.freshness = Freshness()
+        self.started = clock.now()
 
     def reject(self, key: str, reason: str, detail: str) -> None:
         c = self.counters.rejected
@@ -143,9 +149,11 @@ class ServiceCore:
         if msg.robot_id != self.cfg.bus.robot_id:
             self.reject(key, "robot_id", f"{msg.robot_id!r} != {self.cfg.bus.robot_id!r}")
             return []
-        if policy == "latest" and self.cfg.max_age_s > 0 and now - msg.stamp > self.cfg.max_age_s:
-            self.reject(key, "stale", f"seq={msg.seq} age={now - msg.stamp:.3f}s")
-            return []
+        if policy == "latest" and self.cfg.max_age_s > 0:
+            age = self.freshness.age(key, msg.stamp, now)
+            if age > self.cfg.max_age_s:
+                self.reject(key, "stale", f"seq={msg.seq} arrived {age:.3f}s late")
+                return []
         return self._run(key, self.logic.handle, key, msg, now)
 
     def on_tick(self, now: float) -> Out:
@@ -268,6 +276,7 @@ def run_service(
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
 
+    clock.set_offset(cfg.clock_offset_s)
     core = ServiceCore(name, cfg, logic)
     bus = Bus(cfg.bus)
     handles: list[Any] = []
@@ -287,7 +296,7 @@ def run_service(
         log.info("service=%s robot=%s up inputs=%s", name, cfg.bus.robot_id, sorted(logic.inputs))
         tick_hz = logic.tick_hz
         for ev in events(inbox, stop, tick_hz, cfg.stats_period_s):
-            now = time.time()
+            now = clock.now()
             if ev.kind == "input":
                 out = core.on_payload(ev.key, ev.payload, now)
             elif ev.kind == "tick":

@@ -23,3 +23,7 @@ class ControllerConfig(ServiceConfig):
     threads: int = Field(1, ge=1, le=16)
     sources: list[str] = ["planner", "goal", "operator"]  # intent/<source> keys subscribed
     default_source: str = "planner"  # selected until an intent/select arrives
+    # a guidance frame without a valid intent uses the planner's last intent for its ttl
+    # (counted from receipt on this host's clock); lock-step evaluation turns it off so that
+    # its trajectories never depend on wall-clock timing
+    hold_planner_intent: bool = True

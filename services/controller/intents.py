@@ -15,11 +15,12 @@ NO_INTENT = (0.0, 0.0)  # what the network was trained with when no intent is kn
 class HeldIntent:
     vector: tuple[float, float]  # (cos, sin) robot frame, or world frame if `world`
     world: bool
-    stamp: float
+    stamp: float  # the sender's clock: orders one sender's intents, never compared with ours
     ttl_s: float
+    received: float  # our clock when it arrived: the lifetime counts from here
 
     def fresh(self, now: float) -> bool:
-        return now - self.stamp <= self.ttl_s
+        return now - self.received <= self.ttl_s
 
 
 @dataclass
@@ -32,6 +33,7 @@ class Resolved:
 @dataclass
 class IntentSelector:
     selected: str = PLANNER
+    hold_planner: bool = True  # no valid intent in this frame: the planner's held one, if fresh
     held: dict[str, HeldIntent] = field(default_factory=dict)
     fallbacks: int = 0
     used: dict[str, int] = field(default_factory=dict)
@@ -46,14 +48,17 @@ class IntentSelector:
         world: bool,
         stamp: float,
         ttl_s: float,
+        received: float,
         vector: tuple[float, float] | None = None,
     ) -> None:
-        """Hold the newest intent of `source`; an older stamp than the held one is ignored."""
+        """Hold the newest intent of `source`; an older stamp than the held one is ignored.
+        It stays fresh for `ttl_s` after `received` (this host's clock), so a sender whose
+        clock is off neither expires its intents at once nor keeps them alive forever."""
         prev = self.held.get(source)
         if prev is not None and stamp < prev.stamp:
             return
         v = vector if (vector is not None and not world) else (math.cos(angle), math.sin(angle))
-        self.held[source] = HeldIntent((float(v[0]), float(v[1])), world, stamp, ttl_s)
+        self.held[source] = HeldIntent((float(v[0]), float(v[1])), world, stamp, ttl_s, received)
 
     def _robot_vector(self, h: HeldIntent, yaw: float) -> tuple[float, float]:
         if not h.world:
@@ -84,7 +89,7 @@ class IntentSelector:
     ) -> Resolved:
         if guidance_vector is not None:  # the guidance of this very frame: freshest there is
             return Resolved(guidance_vector, PLANNER, fallback)
-        h = self.held.get(PLANNER)
+        h = self.held.get(PLANNER) if self.hold_planner else None
         if h is not None and h.fresh(now):
             return Resolved(self._robot_vector(h, yaw), PLANNER, fallback)
         return Resolved(NO_INTENT, NONE, fallback)

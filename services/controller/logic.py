@@ -35,7 +35,9 @@ class ControllerLogic(Logic):
             self.method.name,
             cfg.weights if cfg.method == "network" else "-",
         )
-        self.selector = IntentSelector(selected=cfg.default_source)
+        self.selector = IntentSelector(
+            selected=cfg.default_source, hold_planner=cfg.hold_planner_intent
+        )
         self.holds = 0  # guidance without a plan answered with a hold
         self.frame: CameraFrame | None = None
         self.inputs: dict[str, tuple[type[Message], str]] = {
@@ -58,7 +60,13 @@ class ControllerLogic(Logic):
             return []
         if isinstance(msg, Intent):
             self.selector.offer(
-                msg.source, msg.angle, msg.frame == "world", msg.stamp, msg.ttl_s, msg.vector
+                msg.source,
+                msg.angle,
+                msg.frame == "world",
+                msg.stamp,
+                msg.ttl_s,
+                received=now,
+                vector=msg.vector,
             )
             return []
         if isinstance(msg, CameraFrame):

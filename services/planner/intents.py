@@ -45,11 +45,6 @@ def robot_angle(intent: Intent, pose: tuple[float, float, float]) -> float:
     return heading_world_to_robot(intent.angle, pose) if intent.frame == "world" else intent.angle
 
 
-def is_live(intent: Intent, now: float) -> bool:
-    """True until `ttl_s` after the intent's stamp."""
-    return now - intent.stamp <= intent.ttl_s
-
-
 def select(source: str, robot_id: str = "robot0") -> IntentSelect:
     keys.intent(source)  # raises naming a source that cannot be a key
     return IntentSelect(robot_id=robot_id, source=source)

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from services.planner.intents import is_live, operator_intent, robot_angle, select
+from services.planner.intents import operator_intent, robot_angle, select
 from services.planner.say import SayError, SayRunner, Step, parse
 
 R90 = math.pi / 2
@@ -72,7 +72,6 @@ def test_operator_intent_frames():
     assert robot_angle(w, (0, 0, R90)) == pytest.approx(0.0)
     assert robot_angle(w, (0, 0, 0.0)) == pytest.approx(R90)
     assert robot_angle(r, (0, 0, 1.0)) == pytest.approx(R90)
-    assert is_live(r, r.stamp + 1.9) and not is_live(r, r.stamp + 2.1)
     with pytest.raises(ValueError, match="frame 'map'"):
         operator_intent(0, "map")
     with pytest.raises(ValueError, match="ttl"):

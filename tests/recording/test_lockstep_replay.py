@@ -12,13 +12,9 @@ import time
 from evaluation.distributed import episode_configs
 from evaluation.experiments import Job
 from evaluation.session import StackSession
-from evaluation.stack import StackOptions, map_for
+from evaluation.stack import StackOptions, imitate_map
 from recording.record import Recorder
 from recording.replay import read, replay
-from services.sim.episodes import make_episodes
-from services.sim.geodesic import Geodesic
-from services.sim.scene import generate_scene
-from services.sim.world import Simulator
 from shared import codec, keys
 from shared.messages import SimReset, VelocityCommand
 from shared.procs import wait_until
@@ -51,11 +47,7 @@ def _commands(payloads) -> dict[int, tuple]:
 
 
 def test_replayed_camera_frames_reproduce_the_recorded_commands(cluster, tmp_path):
-    scene = generate_scene(SEED)
-    sim = Simulator(scene)
-    ep = make_episodes(SEED, "imitate", 1, geodesic=Geodesic(scene))[0]
-    map_path = map_for(ep, sim, tmp_path / "maps")
-    sim.close()
+    ep, map_path = imitate_map(SEED, tmp_path / "maps")
     cfgs = episode_configs(
         Job("main", "intentreact", SEED, "imitate"), map_path, ep.goal_object, StackOptions(), STEPS
     )
