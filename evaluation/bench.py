@@ -124,7 +124,9 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         intent_bias_deg=bias,
         structure_ids=tuple(w.scene_obj.structure_ids),
         localize=opts.localizer,
+        scene_version=opts.scene_version,
     )
+    weights = method.weights_for(opts.scene_version)
     if opts.distributed:
         from evaluation.distributed import run_distributed
 
@@ -144,7 +146,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
             map_path,
             base.goal_object,
             stack_opts,
-            model=w.model(method.weights_path) if method.weights_path else None,
+            model=w.model(weights) if weights else None,
         )
         res = run_episode(
             ep,
@@ -164,6 +166,8 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
     row = {"key": job.key, **res.row(), "noise_deg": job.noise_deg}
     if opts.scene_version != 1 or opts.localizer != "pose":  # rows of the first regime lack them
         row |= {"scene_version": opts.scene_version, "localize": opts.localizer}
+        if weights is not None:
+            row["weights"] = str(weights.relative_to(method_registry.WEIGHTS.parent))
     return row
 
 

@@ -22,6 +22,15 @@ class Method:
     def weights_path(self) -> Path | None:
         return WEIGHTS / self.weights if self.weights else None
 
+    def weights_for(self, scene_version: int) -> Path | None:
+        """The weights trained on scenes of this generator version (weights_dir)."""
+        return weights_dir(scene_version) / self.weights if self.weights else None
+
+
+def weights_dir(scene_version: int) -> Path:
+    """weights/ holds the version-1 weights; each later version its own weights/v<N>/."""
+    return WEIGHTS if scene_version == 1 else WEIGHTS / f"v{scene_version}"
+
 
 METHODS: dict[str, Method] = {
     m.name: m

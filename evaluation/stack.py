@@ -31,6 +31,7 @@ class StackOptions:
     threads: int = 1  # torch threads per worker (2 workers on 2 cores)
     structure_ids: tuple[int, ...] = STRUCTURE_IDS  # the scene's non-object ids (its version's)
     localize: str = "pose"  # perception's GT localiser: "position" (GT-PR) | "pose" | "shared"
+    scene_version: int = 1  # the scenes' generator version: picks the weights trained on them
 
 
 def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
@@ -92,7 +93,7 @@ def service_configs(
         ),
         "controller": ControllerConfig(
             method=method.controller,
-            weights=method.weights_path or ControllerConfig().weights,
+            weights=method.weights_for(opts.scene_version) or ControllerConfig().weights,
             threads=opts.threads,
             **hold,
             **common,

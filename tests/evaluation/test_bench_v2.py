@@ -28,6 +28,7 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
         assert "error" not in r, r
         assert r["scene_version"] == 2 and r["localize"] == "position"
         assert 1 <= r["steps"] <= 15
+    assert "weights" not in rows[0] and rows[1]["weights"] == "weights/v2/intentreact.pt"
     (map_path,) = (tmp_path / "maps").glob("v2-*.irmap")
     topo = load_map(map_path)
     scene = worker.scene_obj
