@@ -68,12 +68,18 @@ class _Worker:
         return self.sim, self.geo
 
     def episode(self, seed: int, task: str, index: int):
+        from evaluation.stack import unmapped_goal
         from services.sim.episodes import make_episodes
 
         self.scene(seed)
         key = (task, index)
         if key not in self.episodes:
-            self.episodes[key] = make_episodes(seed, task, index + 1, geodesic=self.geo)[index]
+            # from version 2 on, an episode whose goal the teach run cannot image is redrawn
+            # (version 1 keeps the committed benchmark's episodes)
+            refuse = unmapped_goal(self.sim) if self.version >= 2 else None
+            self.episodes[key] = make_episodes(
+                seed, task, index + 1, geodesic=self.geo, refuse=refuse
+            )[index]
         return self.episodes[key]
 
     def model(self, path: Path):

@@ -34,6 +34,10 @@ WAYPOINT_SPACING = 0.2  # metres between consecutive waypoints
 # Scene seeds below this are for development and training; from it on, evaluation only.
 EVAL_SEED_START = 100_000
 
+# A mask smaller than this (pixels of the teach image) is no map node: an object becomes
+# reachable by the planner only if some teach frame images it this large.
+MIN_MASK_PIXELS = 20
+
 MAP_SUFFIX = ".irmap"  # topological map file (shared.mapfile)
 TRAVERSAL_SUFFIX = ".npz"  # teach-run traversal file (shared.traversal)
 

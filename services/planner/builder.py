@@ -15,10 +15,10 @@ from typing import Protocol
 import numpy as np
 from scipy.spatial import Delaunay, QhullError
 
-from shared.conventions import STRUCTURE_IDS
+from shared.conventions import MIN_MASK_PIXELS, STRUCTURE_IDS
 from shared.topomap import BUILDER_VERSION, MapError, PackedMasks, TopoMap
 
-DEFAULT_MIN_MASK_PIXELS = 20
+DEFAULT_MIN_MASK_PIXELS = MIN_MASK_PIXELS
 
 
 class TraversalLike(Protocol):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -204,11 +205,18 @@ def _try(task: str, s: _Sampler, index: int) -> Episode | None:
 
 
 def make_episodes(
-    seed: int, task: str, n: int, geodesic: Geodesic | None = None, max_tries: int = 60
+    seed: int,
+    task: str,
+    n: int,
+    geodesic: Geodesic | None = None,
+    max_tries: int = 60,
+    refuse: Callable[[Episode], str | None] | None = None,
 ) -> list[Episode]:
     """n reproducible episodes of `task` in scene `seed`, each with a goal of its own (as the
     paper's 3 episodes per scene; Opposite indexes its offsets and may repeat a goal);
-    EpisodeError says why when it cannot. Episode i never depends on n."""
+    EpisodeError says why when it cannot. Episode i never depends on n. `refuse` (optional)
+    returns why a drawn episode is unusable (e.g. its goal would not be in the map), or None;
+    a refused episode is redrawn."""
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
     scene = geodesic.scene if geodesic is not None else generate_scene(seed)
@@ -224,6 +232,10 @@ def make_episodes(
             continue
         if task != "opposite" and ep.goal_object in {e.goal_object for e in episodes}:
             sampler.reasons["goal already taken by an earlier episode of this task"] += 1
+            continue
+        why = refuse(ep) if refuse is not None else None
+        if why:
+            sampler.reasons[why] += 1
             continue
         episodes.append(ep)
     if len(episodes) < n:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from evaluation.bench import BenchOptions, _Worker, done_keys, run_job
@@ -45,3 +46,35 @@ def test_results_of_another_regime_are_not_resumed(tmp_path):
         done_keys(results, BenchOptions(out_dir=tmp_path))
     with pytest.raises(ValueError, match="localize='gps'"):
         BenchOptions(out_dir=tmp_path, localize="gps")
+
+
+def test_version_2_goals_are_always_in_the_map(tmp_path):
+    """Scene 900's first Alt Goal draw is a wall switch the teach run never images with 20 px
+    (it would be in no map, unsolvable by every method); with `refuse` it is redrawn and every
+    goal is a node of the map the episode is run on."""
+    from evaluation.stack import map_for, unmapped_goal
+    from services.sim.episodes import make_episodes
+    from services.sim.geodesic import Geodesic
+    from services.sim.scene import generate_scene
+    from services.sim.world import Simulator
+
+    scene = generate_scene(900, 2)
+    sim, geo = Simulator(scene), Geodesic(scene)
+    try:
+        plain = make_episodes(900, "alt_goal", 3, geodesic=geo)
+        refuse = unmapped_goal(sim)
+        assert (
+            refuse(plain[0]) is not None
+            and scene.object_by_id(plain[0].goal_object).category == "switch"
+        )
+        kept = make_episodes(900, "alt_goal", 3, geodesic=geo, refuse=refuse)
+        assert plain[0].goal_object not in {e.goal_object for e in kept}
+        for ep in kept:
+            topo = load_map(map_for(ep, sim, tmp_path))
+            assert ep.goal_object in {int(i) for i in topo.node_instance}, ep.episode_id
+        # episode i does not depend on how many are asked for
+        first = make_episodes(900, "alt_goal", 1, geodesic=geo, refuse=refuse)[0]
+        assert first.goal_object == kept[0].goal_object
+        np.testing.assert_array_equal(first.start_pose, kept[0].start_pose)
+    finally:
+        sim.close()
