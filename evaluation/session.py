@@ -26,8 +26,11 @@ class StackSession:
         configs: dict[str, ServiceConfig],
         log_path: Path,
         startup_timeout_s: float = 120.0,
+        restart: bool = False,
     ) -> None:
-        """`configs`: service name -> typed config; each becomes that service's environment."""
+        """`configs`: service name -> typed config; each becomes that service's environment.
+        `restart`: supervise like `intentreact up` (a service that exits comes back with
+        backoff); off, a crash stays visible as a missing service."""
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.log_path = log_path
@@ -41,6 +44,9 @@ class StackSession:
         self._handles: list = []
         self.truths: dict[int, SimTruth] = {}
         self._done = threading.Event()
+        self.restart = restart
+        self._closing = threading.Event()
+        self._supervisor: threading.Thread | None = None
 
     def __enter__(self) -> StackSession:
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
@@ -48,6 +54,9 @@ class StackSession:
             port=self.port, profiles=("sim",), env=self.env, log_path=self.log_path
         )
         self.launcher.start()
+        if self.restart:
+            self._supervisor = threading.Thread(target=self._supervise, daemon=True)
+            self._supervisor.start()
         try:
             self.bus = Bus(BusSettings(connect=[self.endpoint], connect_timeout_ms=20000))
             self._handles.append(self.bus.subscribe(keys.SIM_TRUTH, self._on_truth))
@@ -57,7 +66,21 @@ class StackSession:
             raise
         return self
 
+    def _supervise(self) -> None:
+        while not self._closing.wait(0.05):
+            launcher = self.launcher
+            if launcher is not None:
+                launcher.supervise()
+
+    def pid(self, service: str) -> int:
+        """The running process of `service` (for tests that kill it)."""
+        return self.launcher.status()[service]["pid"]
+
     def __exit__(self, *_exc: object) -> None:
+        self._closing.set()
+        if self._supervisor is not None:
+            self._supervisor.join()
+            self._supervisor = None
         for h in self._handles:
             h.undeclare()
         self._handles.clear()

@@ -197,6 +197,7 @@ class VelocityCommand(Message):
 
 
 class SimTruth(Message):
+    schema_version: ClassVar[tuple[int, int]] = (1, 1)  # 1.1: v, w
     pose: Pose
     geodesic_to_goal: float = 0.0
     initial_distance: float = 0.0  # d_0
@@ -207,6 +208,8 @@ class SimTruth(Message):
     step: int = 0
     episode_id: str = ""
     done: bool = False
+    v: float = 0.0  # m/s the base drove in the step that led here
+    w: float = 0.0  # rad/s
 
 
 class SimReset(Message):

@@ -43,8 +43,10 @@ class SafetyConfig(ServiceConfig):
     brake_horizon_s: float = Field(0.5, ge=0)  # the arc driven this long must be free
     # watchdog
     tick_hz: float = Field(20.0, gt=0)
-    waypoint_timeout_s: float = Field(0.5, gt=0)
-    depth_timeout_s: float = Field(0.5, gt=0)
+    # a hung (not dead) upstream: stop this long after its last input, so the robot holds
+    # still within 300 ms at the 20 Hz tick; a lost liveliness token stops it at once
+    waypoint_timeout_s: float = Field(0.25, gt=0)
+    depth_timeout_s: float = Field(0.25, gt=0)
     teleop_timeout_s: float = Field(0.5, gt=0)  # operator commands older than this: stop
     publish_bev: bool = True
     bev_downsample: int = Field(2, ge=1)

@@ -27,9 +27,14 @@ Out = list[tuple[str, Message]]
 log = logging.getLogger("intentreact.safety")
 
 
+# the services whose liveliness tokens safety watches, nearest first: while one is gone the
+# robot holds still (its reason names it), without waiting for the waypoint timeout
+UPSTREAM = ("controller", "planner", "perception")
+
+
 class SafetyLogic(Logic):
     outputs = {keys.CMD: VelocityCommand}
-    watch = ("controller",)
+    watch = UPSTREAM  # losing any of them stops the robot at once
 
     def __init__(self, cfg: SafetyConfig | None = None) -> None:
         self.cfg = cfg = cfg or SafetyConfig()
@@ -64,7 +69,8 @@ class SafetyLogic(Logic):
         self._frame_at: float | None = None
         self._waypoints: Waypoints | None = None
         self._waypoints_at: float | None = None
-        self._controller_alive = True  # the runtime's watch delivers the current state first
+        self._lost: set[str] = set()  # upstream services whose token is gone; the runtime's
+        # watch delivers the current state first
         self.hold = ""  # why the robot is held still (no plan), logged once per reason
         self._previous = (0.0, 0.0)
         self._spun = 0.0  # radians turned on the spot since the robot last translated
@@ -126,13 +132,14 @@ class SafetyLogic(Logic):
         return [(keys.CMD, self._stop(reason, now))] if reason else []
 
     def on_health(self, service: str, alive: bool, now: float) -> Out:
-        if service != "controller":
+        if service not in UPSTREAM:
             return []
-        self._controller_alive = alive
-        if not alive:
-            self._waypoints = None  # its last waypoints must never be executed again
-            return [(keys.CMD, self._stop("controller_lost", now))]
-        return []
+        if alive:
+            self._lost.discard(service)
+            return []
+        self._lost.add(service)
+        self._waypoints = None  # waypoints from before the loss must never be executed again
+        return [(keys.CMD, self._stop(f"{service}_lost", now))]
 
     def stats_extra(self) -> dict:
         return {
@@ -144,8 +151,9 @@ class SafetyLogic(Logic):
 
     # --- decisions ----------------------------------------------------------------------
     def _stale_reason(self, now: float) -> str:
-        if not self._controller_alive:
-            return "controller_lost"
+        for service in UPSTREAM:
+            if service in self._lost:
+                return f"{service}_lost"
         if self._waypoints is None or now - self._waypoints_at > self.cfg.waypoint_timeout_s:
             return "stale_waypoints"
         return self._depth_reason(now)

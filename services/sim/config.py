@@ -22,7 +22,8 @@ class SimServiceConfig(ServiceConfig):
     heading_offset_deg: float | None = None  # rotate the start heading, e.g. 180 (Opposite)
     camera_hz: float = Field(10.0, gt=0)  # realtime/replay frame rate
     step_dt: float = Field(0.1, gt=0)  # simulated seconds per command in lock-step
-    cmd_timeout_s: float = Field(0.5, gt=0)  # realtime: no command this long -> robot stops
+    # realtime: no command this long -> the base stops (at the next 10 Hz tick: <= 300 ms)
+    cmd_timeout_s: float = Field(0.2, gt=0)
     resend_s: float = Field(1.0, gt=0)  # lock-step: re-send the frame when no command came
     wait_for_reset: bool = False  # lock-step: publish nothing until the first SimReset
     max_steps: int = Field(300, gt=0)

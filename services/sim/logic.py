@@ -8,7 +8,6 @@ replay: publishes a recorded traversal file as a mock camera, ignoring commands.
 
 from __future__ import annotations
 
-import time
 from collections import deque
 
 import numpy as np
@@ -19,7 +18,7 @@ from services.sim.geodesic import Geodesic
 from services.sim.scene import generate_scene
 from services.sim.sim_config import SimConfig
 from services.sim.world import Observation, Simulator
-from shared import keys
+from shared import clock, keys
 from shared.messages import CameraFrame, Message, SimReset, SimTruth, VelocityCommand
 from shared.service import Logic, Reject
 from shared.traversal import Traversal, load_traversal
@@ -47,6 +46,8 @@ class SimLogic(Logic):
             scene_version=cfg.scene_version,
         )
         self.tick_hz = cfg.camera_hz if cfg.mode != "lockstep" else 1.0 / cfg.resend_s
+        # in real time the base is the last line: it stops at once when safety's token goes
+        self.watch = ("safety",) if cfg.mode == "realtime" else ()
         self.seq = 0
         self.sim: Simulator | None = None
         self._owns_sim = world is None
@@ -57,6 +58,7 @@ class SimLogic(Logic):
         )
         self._cmd = (0.0, 0.0)
         self._cmd_time = -np.inf
+        self._applied = (0.0, 0.0)  # (v, w) the base drove in the last step
         self._last_frame: CameraFrame | None = None
         self._last_pub = -np.inf
         self.latency_ms: deque[float] = deque(maxlen=1024)  # camera stamp -> command received
@@ -89,6 +91,7 @@ class SimLogic(Logic):
         self.step, self.collisions, self.travelled = 0, 0, 0.0
         self.done = False
         self._cmd, self._cmd_time = (0.0, 0.0), -np.inf
+        self._applied = (0.0, 0.0)
 
     def observe(self, now: float) -> Out:
         """Render the current state: the frame and the truth (success, done) of this step."""
@@ -100,7 +103,7 @@ class SimLogic(Logic):
         # Lock-step frames carry simulated time, so everything downstream that keys on the
         # frame stamp (e.g. the safety layer's obstacle memory) is deterministic.
         # Otherwise the capture time is when the image exists, after rendering.
-        stamp = self.step * self.cfg.step_dt if self.cfg.mode == "lockstep" else time.time()
+        stamp = self.step * self.cfg.step_dt if self.cfg.mode == "lockstep" else clock.now()
         header = {"robot_id": self.robot_id, "seq": self.seq, "stamp": stamp}
         frame = CameraFrame(
             **header,
@@ -124,12 +127,15 @@ class SimLogic(Logic):
             step=self.step,
             episode_id=self.episode.episode_id,
             done=self.done,
+            v=self._applied[0],
+            w=self._applied[1],
         )
         self._last_frame, self._last_pub = frame, now
         return [(keys.FRAME, frame), (keys.SIM_TRUTH, truth)]
 
     def _advance(self, v: float, w: float, dt: float) -> None:
         res = self.sim.step(v, w, dt)
+        self._applied = (float(v), float(w))
         self.step += 1
         self.seq += 1
         self.collisions += int(res.collided)
@@ -164,6 +170,11 @@ class SimLogic(Logic):
             raise Reject("stale_cmd", f"command for frame {msg.seq}, current frame {self.seq}")
         self._advance(msg.v, msg.w, self.cfg.step_dt)
         return self.observe(now)
+
+    def on_health(self, service: str, alive: bool, now: float) -> Out:
+        if service == "safety" and not alive:
+            self._cmd, self._cmd_time = (0.0, 0.0), -np.inf  # no command is valid any more
+        return []
 
     def tick(self, now: float) -> Out:
         if self.replay is not None:

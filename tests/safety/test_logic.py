@@ -87,7 +87,7 @@ def test_controller_liveliness_loss_stops_at_once_and_waits_for_it() -> None:
     logic = SafetyLogic()
     logic.handle(keys.FRAME, camera([], 1, 0.0), 0.0)
     logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 1, 0.0), 0.0)
-    assert logic.on_health("perception", False, 0.05) == []
+    assert logic.on_health("viz", False, 0.05) == []  # not upstream of the wheels
     cmd = only_cmd(logic.on_health("controller", False, 0.05))
     assert cmd.stopped and cmd.reason == "controller_lost"
     # Late waypoints from the dead controller's queue do not move the robot.
@@ -98,6 +98,22 @@ def test_controller_liveliness_loss_stops_at_once_and_waits_for_it() -> None:
     cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 3, 0.1), 0.1))
     assert not cmd.stopped and cmd.v > 0
     assert logic.stats_extra()["reasons"]["controller_lost"] == 2
+
+
+@pytest.mark.parametrize("service", ["planner", "perception"])
+def test_any_upstream_liveliness_loss_stops_until_it_is_back(service) -> None:
+    logic = SafetyLogic()
+    logic.handle(keys.FRAME, camera([], 1, 0.0), 0.0)
+    assert not only_cmd(logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 1, 0.0), 0.0)).stopped
+    assert only_cmd(logic.on_health(service, False, 0.05)).reason == f"{service}_lost"
+    # within the waypoint timeout, yet the tick keeps braking while the service is gone
+    assert only_cmd(logic.tick(0.1)).reason == f"{service}_lost"
+    logic.handle(keys.FRAME, camera([], 2, 0.1), 0.1)
+    assert only_cmd(logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 2, 0.1), 0.1)).stopped
+    assert logic.on_health(service, True, 0.15) == []
+    logic.handle(keys.FRAME, camera([], 3, 0.2), 0.2)
+    cmd = only_cmd(logic.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 3, 0.2), 0.2))
+    assert not cmd.stopped and cmd.v > 0
 
 
 def test_config_rejects_inconsistent_values() -> None:

@@ -62,6 +62,22 @@ def test_realtime_stops_without_commands() -> None:
     assert lg.step == 5
 
 
+def test_realtime_base_stops_when_safety_is_lost_and_reports_what_it_drove() -> None:
+    lg = logic(mode="realtime", camera_hz=10.0)
+    assert lg.watch == ("safety",) and logic().watch == ()
+    lg.handle(keys.CMD, VelocityCommand(robot_id="robot0", seq=0, v=0.3, w=0.1), 0.0)
+    _, t = frame_of(lg.tick(0.1))
+    assert (t.v, t.w) == (0.3, 0.1)
+    assert lg.on_health("safety", False, 0.12) == []
+    _, t = frame_of(lg.tick(0.15))  # the command is only 0.15 s old, but its sender is gone
+    assert (t.v, t.w) == (0.0, 0.0)
+    lg.handle(keys.CMD, VelocityCommand(robot_id="robot0", seq=1, v=0.3, w=0.0), 0.2)
+    assert frame_of(lg.tick(0.25))[1].v == 0.3
+    # the default timeout stops the base at the first 10 Hz tick after 0.2 s: within 0.3 s
+    assert frame_of(lg.tick(0.35))[1].v == 0.3
+    assert frame_of(lg.tick(0.45))[1].v == 0.0
+
+
 def test_reset_with_heading_offset_turns_the_start_and_reports_latency() -> None:
     lg = logic()
     _, t0 = frame_of(lg.handle(keys.SIM_RESET, SimReset(scene_seed=3, task="imitate"), 0.0))
