@@ -27,15 +27,21 @@ class StackSession:
         log_path: Path,
         startup_timeout_s: float = 120.0,
         restart: bool = False,
+        robot_id: str | None = None,
+        router_port: int | None = None,
     ) -> None:
         """`configs`: service name -> typed config; each becomes that service's environment.
         `restart`: supervise like `intentreact up` (a service that exits comes back with
-        backoff); off, a crash stays visible as a missing service."""
-        self.port = free_port()
+        backoff); off, a crash stays visible as a missing service. `robot_id`: this stack's
+        key namespace (default IR_ROBOT_ID); `router_port`: join the router already on that
+        loopback port (another robot's stack) instead of starting one."""
+        self.own_router = router_port is None
+        self.port = free_port() if router_port is None else router_port
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.log_path = log_path
         self.startup_timeout_s = startup_timeout_s
-        env: dict[str, str] = {"IR_ROBOT_ID": BusSettings().robot_id}
+        self.robot_id = robot_id or BusSettings().robot_id
+        env: dict[str, str] = {"IR_ROBOT_ID": self.robot_id}
         for cfg in configs.values():
             env.update(config_env(cfg))
         self.env = env
@@ -51,14 +57,22 @@ class StackSession:
     def __enter__(self) -> StackSession:
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         self.launcher = Launcher(
-            port=self.port, profiles=("sim",), env=self.env, log_path=self.log_path
+            port=self.port,
+            profiles=("sim",),
+            env=self.env,
+            log_path=self.log_path,
+            with_router=self.own_router,
         )
         self.launcher.start()
         if self.restart:
             self._supervisor = threading.Thread(target=self._supervise, daemon=True)
             self._supervisor.start()
         try:
-            self.bus = Bus(BusSettings(connect=[self.endpoint], connect_timeout_ms=20000))
+            self.bus = Bus(
+                BusSettings(
+                    connect=[self.endpoint], robot_id=self.robot_id, connect_timeout_ms=20000
+                )
+            )
             self._handles.append(self.bus.subscribe(keys.SIM_TRUTH, self._on_truth))
             self.wait_healthy()
         except BaseException:

@@ -114,6 +114,7 @@ def up(
 def status(
     connect: str = typer.Option("tcp/127.0.0.1:7447", help="router endpoint"),
     robot_id: str = typer.Option("robot0"),
+    fleet: bool = typer.Option(False, "--fleet", help="every robot on the router, grouped"),
     wait_s: float = typer.Option(1.5, help="seconds to listen for stats"),
 ) -> None:
     """List live services (liveliness tokens) with their latest stats."""
@@ -127,31 +128,49 @@ def status(
     except Exception as e:  # zenoh raises ZError when no router answers
         raise SystemExit(f"no router at {connect}: {e}. Start one with 'intentreact up'.") from e
     with bus:
-        chan = bus.channel(keys.STATS_ALL, ServiceStats, size=64)
-        alive = [s.split("/", 1)[1] for s in bus.alive(keys.HEALTH_ALL)]
-        latest: dict[str, ServiceStats] = {}
+        if fleet:
+            chan = bus.fleet_channel(keys.STATS_ALL, ServiceStats, size=256)
+            tokens = bus.fleet_alive(keys.HEALTH_ALL)
+        else:
+            chan = bus.channel(keys.STATS_ALL, ServiceStats, size=64)
+            tokens = [(robot_id, s) for s in bus.alive(keys.HEALTH_ALL)]
+        alive: dict[str, set[str]] = {}
+        for robot, suffix in tokens:
+            alive.setdefault(robot, set()).add(suffix.split("/", 1)[1])
+        latest: dict[str, dict[str, ServiceStats]] = {}
         deadline = time.monotonic() + wait_s
         while time.monotonic() < deadline:
             msg = chan.recv(0.1)
             if msg is not None:
-                latest[msg.service] = msg
-        if not alive:
-            typer.echo(f"no live services for robot {robot_id!r} at {connect}")
-        launcher = latest.pop("launcher", None)
-        supervised = launcher.extra if launcher is not None else {}
-        for name in sorted(set(alive) | set(latest) | (set(supervised) - {"router"})):
-            st = latest.get(name)
-            state = "alive" if name in alive else "GONE"
-            sup = supervised.get(name)
-            restarts = f" restarts={sup['restarts']} last_exit={sup['last_exit']}" if sup else ""
-            if st is None:
-                typer.echo(f"{name:<11} {state:<6}{restarts} (no stats yet)")
-            else:
-                typer.echo(
-                    f"{name:<11} {state:<6}{restarts} recv={st.received} pub={st.published} "
-                    f"rejected={json.dumps(st.rejected)} p50={st.latency_ms_p50:.2f}ms "
-                    f"p99={st.latency_ms_p99:.2f}ms {json.dumps(st.extra) if st.extra else ''}"
-                )
+                latest.setdefault(msg.robot_id, {})[msg.service] = msg
+        robots = sorted(set(alive) | set(latest)) if fleet else [robot_id]
+        if not any(alive.get(r) for r in robots):
+            where = "any robot" if fleet else f"robot {robot_id!r}"
+            typer.echo(f"no live services for {where} at {connect}")
+        for robot in robots:
+            if fleet:
+                typer.echo(f"robot {robot}:")
+            _print_services(alive.get(robot, set()), latest.get(robot, {}), "  " if fleet else "")
+
+
+def _print_services(alive: set[str], latest: dict, indent: str) -> None:
+    latest = dict(latest)
+    launcher = latest.pop("launcher", None)
+    supervised = launcher.extra if launcher is not None else {}
+    for name in sorted(alive | set(latest) | (set(supervised) - {"router"})):
+        st = latest.get(name)
+        state = "alive" if name in alive else "GONE"
+        sup = supervised.get(name)
+        restarts = f" restarts={sup['restarts']} last_exit={sup['last_exit']}" if sup else ""
+        if st is None:
+            typer.echo(f"{indent}{name:<11} {state:<6}{restarts} (no stats yet)")
+        else:
+            typer.echo(
+                f"{indent}{name:<11} {state:<6}{restarts} recv={st.received} "
+                f"pub={st.published} rejected={json.dumps(st.rejected)} "
+                f"p50={st.latency_ms_p50:.2f}ms p99={st.latency_ms_p99:.2f}ms "
+                f"{json.dumps(st.extra) if st.extra else ''}"
+            )
 
 
 def main() -> None:

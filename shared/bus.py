@@ -195,6 +195,18 @@ class Bus:
                 out.append(keys.suffix_of(self.robot_id, str(r.ok.key_expr)))
         return sorted(out)
 
+    def fleet_alive(self, suffix: str, timeout: float = 1.0) -> list[tuple[str, str]]:
+        """(robot id, suffix) of live tokens matching `suffix` for every robot on the router."""
+        replies = self.session.liveliness().get(keys.fleet(suffix), timeout=timeout)
+        return sorted(keys.split(str(r.ok.key_expr)) for r in replies if r.ok is not None)
+
+    def fleet_channel(
+        self, suffix: str, expected: type[Message] | None = None, size: int = 1
+    ) -> Channel:
+        """`channel` over every robot: the messages carry their robot id."""
+        sub = self.session.declare_subscriber(keys.fleet(suffix), zenoh.handlers.RingChannel(size))
+        return Channel(sub, expected)
+
     def close(self) -> None:
         for p in self._publishers.values():
             p.undeclare()

@@ -56,6 +56,20 @@ def full(robot_id: str, suffix: str) -> str:
     return f"{prefix(robot_id)}/{suffix}"
 
 
+def fleet(suffix: str) -> str:
+    """`suffix` for every robot on the router: fleet('health/*') -> 'intentreact/*/health/*'."""
+    return f"{ROOT}/*/{suffix}"
+
+
+def split(key: str) -> tuple[str, str]:
+    """(robot id, suffix) of a full key; raises ValueError for a key outside ROOT."""
+    root, _, rest = key.partition("/")
+    robot_id, _, suffix = rest.partition("/")
+    if root != ROOT or not robot_id or not suffix:
+        raise ValueError(f"key {key!r} is not {ROOT}/<robot_id>/<suffix>")
+    return robot_id, suffix
+
+
 def suffix_of(robot_id: str, key: str) -> str:
     """Inverse of `full`; raises ValueError for a key of another robot."""
     p = prefix(robot_id) + "/"
