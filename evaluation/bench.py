@@ -68,8 +68,8 @@ class _Worker:
         return self.sim, self.geo
 
     def episode(self, seed: int, task: str, index: int):
-        from evaluation.stack import unmapped_goal
         from services.sim.episodes import make_episodes
+        from services.sim.traversal import unmapped_goal
 
         self.scene(seed)
         key = (task, index)

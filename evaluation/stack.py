@@ -3,7 +3,6 @@ bus wires them, and the teach-run map each episode navigates by (built once, cac
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +19,7 @@ from services.safety.logic import SafetyLogic
 from services.sim.episodes import Episode
 from services.sim.traversal import render_traversal
 from services.sim.world import Simulator
-from shared.conventions import MAP_SUFFIX, MIN_MASK_PIXELS, STRUCTURE_IDS
+from shared.conventions import MAP_SUFFIX, STRUCTURE_IDS
 from shared.inproc import InProcess
 from shared.mapfile import save_map
 from shared.service import ServiceConfig
@@ -51,21 +50,6 @@ def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
         save_map(topo, tmp)
         tmp.replace(path)  # atomic: parallel workers never read half a map
     return path
-
-
-def unmapped_goal(sim: Simulator) -> Callable[[Episode], str | None]:
-    """For make_episodes(refuse=...): why an episode's goal would not be in its teach-run map
-    (no teach frame, glance included, images it with MIN_MASK_PIXELS), else None. Such an
-    episode no method can solve: the planner has no node to plan to."""
-
-    def why(ep: Episode) -> str | None:
-        trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
-        px = int((trav.instances == ep.goal_object).reshape(len(trav.instances), -1).sum(1).max())
-        if px < MIN_MASK_PIXELS:
-            return f"goal imaged with < {MIN_MASK_PIXELS} px in every teach frame: not in the map"
-        return None
-
-    return why
 
 
 def imitate_map(seed: int, cache_dir: Path) -> tuple[Episode, Path]:

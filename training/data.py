@@ -259,6 +259,7 @@ def scene_samples(seed: int, cfg: DataConfig) -> Samples:
     from services.sim.episodes import EpisodeError, make_episodes
     from services.sim.geodesic import Geodesic
     from services.sim.scene import generate_scene
+    from services.sim.traversal import unmapped_goal
     from services.sim.world import Simulator
 
     scene = generate_scene(seed, cfg.scene_version)
@@ -271,7 +272,12 @@ def scene_samples(seed: int, cfg: DataConfig) -> Samples:
         with tempfile.TemporaryDirectory(prefix="ir-data-") as tmp:
             for task in cfg.tasks:
                 try:
-                    episodes = make_episodes(seed, task, cfg.routes_per_scene, geodesic=geo)
+                    # from version 2 on, as the benchmark: a goal no teach frame images is
+                    # redrawn (its routes would train on guidance without a plan)
+                    refuse = unmapped_goal(sim) if cfg.scene_version >= 2 else None
+                    episodes = make_episodes(
+                        seed, task, cfg.routes_per_scene, geodesic=geo, refuse=refuse
+                    )
                 except EpisodeError as e:  # e.g. no 1.3x detour in a straight corridor
                     skipped.append(str(e))
                     continue

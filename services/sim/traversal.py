@@ -3,8 +3,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
+from shared.conventions import MIN_MASK_PIXELS
 from shared.traversal import Traversal
 
 FRAME_SPACING = 0.4  # metres between teach-run frames
@@ -62,3 +65,18 @@ def render_traversal(
         scene_seed=int(sim.scene.seed),
         categories=dict(sim.scene.categories),
     )
+
+
+def unmapped_goal(sim: object) -> Callable[[object], str | None]:
+    """For make_episodes(refuse=...): why an episode's goal would not be in its teach-run map
+    (no teach frame, glance included, images it with MIN_MASK_PIXELS), else None. Such an
+    episode no method can solve: the planner has no node to plan to."""
+
+    def why(ep) -> str | None:
+        trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
+        px = int((trav.instances == ep.goal_object).reshape(len(trav.instances), -1).sum(1).max())
+        if px < MIN_MASK_PIXELS:
+            return f"goal imaged with < {MIN_MASK_PIXELS} px in every teach frame: not in the map"
+        return None
+
+    return why

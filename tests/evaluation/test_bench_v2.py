@@ -49,13 +49,14 @@ def test_results_of_another_regime_are_not_resumed(tmp_path):
 
 
 def test_version_2_goals_are_always_in_the_map(tmp_path):
-    """Scene 900's first Alt Goal draw is a wall switch the teach run never images with 20 px
+    """Scene 900's first Alt Goal draw is a wall switch its teach run never images with 20 px
     (it would be in no map, unsolvable by every method); with `refuse` it is redrawn and every
     goal is a node of the map the episode is run on."""
-    from evaluation.stack import map_for, unmapped_goal
+    from evaluation.stack import map_for
     from services.sim.episodes import make_episodes
     from services.sim.geodesic import Geodesic
     from services.sim.scene import generate_scene
+    from services.sim.traversal import unmapped_goal
     from services.sim.world import Simulator
 
     scene = generate_scene(900, 2)
@@ -68,7 +69,12 @@ def test_version_2_goals_are_always_in_the_map(tmp_path):
             and scene.object_by_id(plain[0].goal_object).category == "switch"
         )
         kept = make_episodes(900, "alt_goal", 3, geodesic=geo, refuse=refuse)
-        assert plain[0].goal_object not in {e.goal_object for e in kept}
+        # the refused draw is not among the kept ones (the same object may return with another
+        # start, whose teach route does image it)
+        assert not any(
+            e.goal_object == plain[0].goal_object and np.allclose(e.start_pose, plain[0].start_pose)
+            for e in kept
+        )
         for ep in kept:
             topo = load_map(map_for(ep, sim, tmp_path))
             assert ep.goal_object in {int(i) for i in topo.node_instance}, ep.episode_id
