@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shared.conventions import MIN_MASK_PIXELS
+
 
 def joint_histogram(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pixel counts of every (label in a, label in b) pair of two same-shape label images.
@@ -71,4 +73,42 @@ def segmentation_scores(
         precision=mean(best_for_pred >= iou_threshold),
         num_gt=int(best_for_gt.size),
         num_pred=int(best_for_pred.size),
+    )
+
+
+def object_scores(
+    pred: np.ndarray,
+    instances: np.ndarray,
+    structure_ids: Iterable[int],
+    min_pixels: int = MIN_MASK_PIXELS,
+    iou_threshold: float = 0.5,
+) -> SegmentationScores:
+    """`segmentation_scores` against a simulator instance image: structure (floor, ceiling)
+    becomes GT 0, so a prediction on it is a false positive; GT masks under `min_pixels` (too
+    small to be a map node) are ignored, neither to find nor counted against a prediction."""
+    gt = np.where(np.isin(instances, np.fromiter(structure_ids, np.int64, -1)), 0, instances)
+    ids, counts = np.unique(gt, return_counts=True)
+    tiny = ids[(ids != 0) & (counts < min_pixels)]
+    return segmentation_scores(pred, gt, ignore_ids=tiny.tolist(), iou_threshold=iou_threshold)
+
+
+def pool_scores(scores: Iterable[SegmentationScores]) -> SegmentationScores:
+    """Scores of many frames as one set: every GT instance and every prediction weighs the
+    same, however many a frame holds (frames without any contribute nothing)."""
+    s = list(scores)
+    n_gt = sum(x.num_gt for x in s)
+    n_pred = sum(x.num_pred for x in s)
+
+    def wmean(values: list[float], weights: list[int], total: int) -> float:
+        if total == 0:
+            return float("nan")
+        return float(sum(v * w for v, w in zip(values, weights, strict=True) if w) / total)
+
+    gt_w, pred_w = [x.num_gt for x in s], [x.num_pred for x in s]
+    return SegmentationScores(
+        mean_best_iou=wmean([x.mean_best_iou for x in s], gt_w, n_gt),
+        recall=wmean([x.recall for x in s], gt_w, n_gt),
+        precision=wmean([x.precision for x in s], pred_w, n_pred),
+        num_gt=n_gt,
+        num_pred=n_pred,
     )
