@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 train_app = typer.Typer(
-    help="Controller training: simulator data and staged training.",
+    help="Training: simulator data, the staged controller networks, the segmenter.",
     no_args_is_help=True,
     add_completion=False,
 )
@@ -178,3 +178,26 @@ def dagger_cmd(
     record = run(cfg)
     typer.echo(sr_text(record))
     typer.echo(f"record: {Path(cfg.out_dir) / 'dagger_record.json'}")
+
+
+@train_app.command("seg")
+def seg_cmd(
+    config: str = typer.Option("full", help="segmentation config: 'tiny' (CI, seconds) or 'full'"),
+    out: str | None = typer.Option(None, "-o", "--out", help="where the ONNX file and record go"),
+    train_seeds: str | None = typer.Option(None, help="version-2 training scenes, e.g. '0-63'"),
+    val_seeds: str | None = typer.Option(None, help="validation scenes, disjoint from training"),
+    steps: int | None = typer.Option(None, help="training steps"),
+) -> None:
+    """Class-agnostic instance segmentation (estimated perception): render version-2 scenes at
+    both camera heights, train the U-Net, export it to ONNX with its training record."""
+    from training.segmentation import RECORD_FILE, get_config, run
+
+    try:
+        cfg = get_config(
+            config, out_dir=out, train_seeds=train_seeds, val_seeds=val_seeds, steps=steps
+        )
+    except ValueError as e:
+        raise typer.BadParameter(str(e), param_hint="--config") from e
+    record = run(cfg)
+    typer.echo(json.dumps(record["val_metrics"], indent=1))
+    typer.echo(f"record: {Path(cfg.out_dir) / RECORD_FILE}")
