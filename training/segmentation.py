@@ -47,7 +47,7 @@ class SegConfig:
     steps: int = 1000
     lr: float = 2e-3
     boundary_weight: float = 2.0  # boundary BCE counts this much more than foreground BCE
-    boundary_pos_weight: float = 3.0  # boundary pixels are ~10% of the image: weigh them up
+    boundary_pos_weight: float = 3.0  # boundary pixels are a few % of the image: weigh them up
     eval_every: int = 200
     threads: int = 1
     seed: int = 0
@@ -102,18 +102,20 @@ def get_config(name: str, **overrides: object) -> SegConfig:
 
 
 def seg_labels(instances: np.ndarray, structure_ids: tuple[int, ...]) -> np.ndarray:
-    """(H, W) instance ids -> (2, h, w) uint8 at network resolution: foreground (any id that
-    is not 0 and not structure) and boundary (foreground pixels with a 4-neighbour of another
-    id: both sides of every id change are marked, a band 2 px wide)."""
-    ids = subsample(instances, NET_SHAPE)  # (h, w)
-    fg = ~np.isin(ids, np.asarray((0, *structure_ids)))
+    """(H, W) instance ids -> (2, h, w) uint8 at network resolution (foreground, boundary)."""
+    return labels_from_ids(subsample(instances, NET_SHAPE), structure_ids)
+
+
+def labels_from_ids(ids: np.ndarray, structure_ids: tuple[int, ...]) -> np.ndarray:
+    """(h, w) ids -> (2, h, w) uint8: foreground = any id that is not 0 and not structure;
+    boundary = foreground pixels whose right or lower neighbour has another id, one pixel per
+    id change. With both sides marked (a 2 px band) the post-processing of perfect maps finds
+    0.76 / 0.65 of the validation masks (1.3 m / 0.4 m camera); with one side 0.82 / 0.75:
+    thin parts (door-frame sides, far wall segments) keep a seed."""
+    fg = ~np.isin(ids, np.asarray((0, *structure_ids)))  # (h, w)
     edge = np.zeros_like(fg)
-    dh = ids[:, 1:] != ids[:, :-1]  # (h, w-1)
-    dv = ids[1:, :] != ids[:-1, :]  # (h-1, w)
-    edge[:, 1:] |= dh
-    edge[:, :-1] |= dh
-    edge[1:, :] |= dv
-    edge[:-1, :] |= dv
+    edge[:, :-1] |= ids[:, 1:] != ids[:, :-1]
+    edge[:-1, :] |= ids[1:, :] != ids[:-1, :]
     return np.stack([fg, edge & fg]).astype(np.uint8)
 
 
@@ -124,6 +126,7 @@ def seg_labels(instances: np.ndarray, structure_ids: tuple[int, ...]) -> np.ndar
 class Frames:
     x: np.ndarray  # (N, 5, h, w) float16 network input
     y: np.ndarray  # (N, 2, h, w) uint8 foreground, boundary
+    y_mirror: np.ndarray  # (N, 2, h, w) labels of the mirrored frame (boundary is one-sided)
     instances: np.ndarray  # (N, H, W) int32 GT at camera resolution (validation scoring)
     camera_height: np.ndarray  # (N,) metres
     scene_seed: np.ndarray  # (N,)
@@ -184,13 +187,17 @@ def render_frames(seeds: list[int], cfg: SegConfig, label: str) -> Frames:
         obs, structure[seed] = scene_observations(seed, cfg)
         for o in obs:
             x = preprocess(o.rgb, o.depth, o.camera_height, o.intrinsics)
-            rows.append((x, seg_labels(o.instances, structure[seed]), o.instances, o.camera_height))
+            ids = subsample(o.instances, NET_SHAPE)
+            y = labels_from_ids(ids, structure[seed])
+            y_mirror = labels_from_ids(ids[:, ::-1], structure[seed])
+            rows.append((x, y, y_mirror, o.instances, o.camera_height))
         seed_of += [seed] * len(obs)
     return Frames(
         x=np.stack([r[0] for r in rows]).astype(np.float16),
         y=np.stack([r[1] for r in rows]),
-        instances=np.stack([r[2] for r in rows]),
-        camera_height=np.array([r[3] for r in rows]),
+        y_mirror=np.stack([r[2] for r in rows]),
+        instances=np.stack([r[3] for r in rows]),
+        camera_height=np.array([r[4] for r in rows]),
         scene_seed=np.array(seed_of),
         structure_ids=structure,
     )
@@ -328,6 +335,7 @@ def run(cfg: SegConfig) -> dict:
     n_params = sum(p.numel() for p in model.parameters())
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     x_all, y_all = torch.from_numpy(train.x), torch.from_numpy(train.y)
+    y_mirror_all = torch.from_numpy(train.y_mirror)
     # train: the mean batch loss since the previous evaluation (at step 0: none yet)
     history: dict = {"step": [0], "train": [None], "val": [val_loss(model, val, cfg)]}
     since: list[float] = []
@@ -338,10 +346,9 @@ def run(cfg: SegConfig) -> dict:
         for g in opt.param_groups:  # cosine decay to 10% of the rate
             g["lr"] = cfg.lr * (0.1 + 0.45 * (1 + math.cos(math.pi * (step - 1) / cfg.steps)))
         ix = torch.randint(0, len(x_all), (cfg.batch_size,), generator=gen)
-        x, y = x_all[ix].float(), y_all[ix]  # (B, 5, h, w), (B, 2, h, w)
-        flip = torch.rand(len(ix), generator=gen) < 0.5  # mirror images: the rooms have no side
-        x = torch.where(flip[:, None, None, None], x.flip(-1), x)
-        y = torch.where(flip[:, None, None, None], y.flip(-1), y)
+        flip = torch.rand(len(ix), generator=gen)[:, None, None, None] < 0.5  # rooms have no side
+        x = torch.where(flip, x_all[ix].float().flip(-1), x_all[ix].float())  # (B, 5, h, w)
+        y = torch.where(flip, y_mirror_all[ix], y_all[ix])  # (B, 2, h, w)
         loss = seg_loss(model(x), y, cfg)
         opt.zero_grad(set_to_none=True)
         loss.backward()

@@ -78,14 +78,18 @@ def test_labels_mark_structure_background_and_every_part_foreground(frame):
     assert bd.any()
 
 
-def test_boundary_marks_both_sides_of_an_id_change():
+def test_boundary_marks_one_side_of_each_id_change_and_mirrors_consistently():
     inst = np.full((240, 320), 1, np.int32)  # floor
     inst[:, 100:200] = 20  # a wall segment ...
     inst[:, 200:] = 21  # ... touching the next one
     y = seg.seg_labels(inst, (0, 1, 3))
     cols = np.nonzero(y[1].any(axis=0))[0]  # network columns 50..99 and 100..159
-    np.testing.assert_array_equal(cols, [50, 99, 100])
+    np.testing.assert_array_equal(cols, [99])  # floor -> wall is no boundary: floor is not fg
     assert y[0][:, 50:].all() and not y[0][:, :50].any()
+    ids = subsample(inst, NET_SHAPE)
+    mirrored = seg.labels_from_ids(ids[:, ::-1], (0, 1, 3))
+    np.testing.assert_array_equal(mirrored[0], y[0][:, ::-1])
+    np.testing.assert_array_equal(np.nonzero(mirrored[1].any(axis=0))[0], [59, 109])
 
 
 def test_configs_refuse_bad_seeds_and_widths():

@@ -94,8 +94,9 @@ class PostProcess:
 
     fg_threshold: float = 0.5
     boundary_threshold: float = 0.5
-    min_seed_pixels: int = 4  # a 2x2 seed at half resolution; smaller ones are noise
-    # growth steps of one pixel: the boundary band is 2-4 px wide, so seeds meet long before
+    # on perfect maps 2 px finds as many validation masks as 1 and loses fewer to fragments
+    min_seed_pixels: int = 2
+    # growth steps of one pixel: the boundary band is 1-3 px wide, so seeds meet long before
     max_grow_steps: int = 16
 
     def __post_init__(self) -> None:
