@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test setup lint bench
+.PHONY: demo test setup lint bench containers containers-test
 
 $(VENV)/.installed: pyproject.toml scripts/setup.sh
 	@VENV=$(VENV) scripts/setup.sh
@@ -22,3 +22,9 @@ lint: $(VENV)/.installed
 
 bench: $(VENV)/.installed
 	$(PY) bench/transport.py
+
+containers:  # every image in podman, without a registry (docs/containers.md)
+	scripts/containers.sh build
+
+containers-test: $(VENV)/.installed
+	PY=$(PY) scripts/containers.sh test
