@@ -186,7 +186,7 @@ case $cmd in
   test)
     py=${PY:-$REPO/.venv/bin/python}
     [ -x "$py" ] || die "no $py: make setup first (or set PY)"
-    cd "$REPO" && MUJOCO_GL=${MUJOCO_GL:-egl} nice -n 19 "$py" -m pytest tests/containers -q -rs "$@"
+    cd "$REPO" && MUJOCO_GL=${MUJOCO_GL:-egl} IR_CONTAINER_TEST=1 nice -n 19 "$py" -m pytest tests/containers -q -rs "$@"
     ;;
   *) die "unknown command $cmd (build [--rebuild] | up | down | compose ... | podman ... | test)" ;;
 esac
