@@ -20,7 +20,7 @@ class Method:
 
     @property
     def weights_path(self) -> Path | None:
-        return WEIGHTS / self.weights if self.weights else None
+        return self.weights_for(1)
 
     def weights_for(self, scene_version: int) -> Path | None:
         """The weights trained on scenes of this generator version (weights_dir)."""

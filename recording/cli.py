@@ -112,7 +112,7 @@ def replay(
     keys_: list[str] = typer.Option([], "--keys", help="only these key patterns (repeatable)"),
     loop: bool = typer.Option(False, help="start over at the end"),
     restamp: bool = typer.Option(
-        False, help="shift stamps to now (for services with wall-clock staleness)"
+        False, help="shift stamps to now (latency figures against this host's clock)"
     ),
     step_on: str = typer.Option(
         "", help="lock-step: wait for this key's message of the same seq, e.g. safety/cmd"

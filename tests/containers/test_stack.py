@@ -21,6 +21,7 @@ from shared import keys
 from shared.bus import Bus, BusSettings
 from shared.launcher import COMPOSE
 from shared.messages import SimReset
+from shared.procs import wait_until
 from tests.integration.test_kill_during_episode import Truths
 
 REPO = COMPOSE.parent
@@ -60,14 +61,11 @@ def test_local_images_cover_the_compose_services():
 
 
 def _wait(pred, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        got = pred()
-        if got:
-            return got
-        time.sleep(0.05)
-    logs = sh("compose", "logs", "--tail", "20", timeout=60)
-    raise AssertionError(f"{what} within {timeout} s; logs:\n{logs[-6000:]}")
+    try:
+        return wait_until(pred, timeout, what, step=0.05)
+    except TimeoutError as e:
+        logs = sh("compose", "logs", "--tail", "20", timeout=60)
+        raise AssertionError(f"{e}; logs:\n{logs[-6000:]}") from e
 
 
 def _pid(service: str) -> int:

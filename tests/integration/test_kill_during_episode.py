@@ -18,6 +18,7 @@ from evaluation.stack import StackOptions, imitate_map, service_configs
 from services.sim.config import SimServiceConfig
 from shared import codec, keys
 from shared.messages import SimReset, SimTruth
+from shared.procs import wait_until
 
 SEED = 100001  # an imitate episode of about 17 s of robot time: room for four kills
 KILLED = ("perception", "planner", "controller", "safety")
@@ -40,14 +41,11 @@ class Truths:
             return [t for t in self.items if t.stamp > t0]
 
 
-def _wait(pred, timeout: float, what: str, stack: StackSession, log) -> object:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        got = pred()
-        if got:
-            return got
-        time.sleep(0.01)
-    raise AssertionError(f"{what} within {timeout} s; log tail:\n{log.read_text()[-3000:]}")
+def _wait(pred, timeout: float, what: str, log) -> object:
+    try:
+        return wait_until(pred, timeout, what)
+    except TimeoutError as e:
+        raise AssertionError(f"{e}; log tail:\n{log.read_text()[-3000:]}") from e
 
 
 @pytest.mark.timeout(400)
@@ -71,7 +69,6 @@ def test_kill_each_service_during_an_episode(tmp_path):
                 lambda t0=t0: any(abs(t.v) > 0.05 for t in truths.after(t0)),
                 60,
                 f"the robot driving before {service} is killed",
-                stack,
                 log,
             )
             assert not any(t.done for t in truths.after(t_reset)), "episode ended too early"
@@ -84,7 +81,6 @@ def test_kill_each_service_during_an_episode(tmp_path):
                 ),
                 10,
                 f"the base stopped after kill -9 {service}",
-                stack,
                 log,
             )
             back = _wait(
@@ -93,7 +89,6 @@ def test_kill_each_service_during_an_episode(tmp_path):
                 ),
                 15,
                 f"{service} restarted",
-                stack,
                 log,
             )
             t_back = time.time()
@@ -107,7 +102,6 @@ def test_kill_each_service_during_an_episode(tmp_path):
             lambda: next((t for t in truths.after(t_reset) if t.done), None),
             120,
             "the episode to end after the last restart",
-            stack,
             log,
         )
     assert done.success, done
