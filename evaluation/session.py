@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from shared import codec, keys
+from shared import codec, keys, security
 from shared.bus import Bus, BusSettings
 from shared.launcher import Launcher
 from shared.messages import SimReset, SimTruth
@@ -29,12 +29,16 @@ class StackSession:
         restart: bool = False,
         robot_id: str | None = None,
         router_port: int | None = None,
+        secrets_dir: Path | None = None,
+        compose: Path | None = None,
     ) -> None:
         """`configs`: service name -> typed config; each becomes that service's environment.
         `restart`: supervise like `intentreact up` (a service that exits comes back with
         backoff); off, a crash stays visible as a missing service. `robot_id`: this stack's
         key namespace (default IR_ROBOT_ID); `router_port`: join the router already on that
-        loopback port (another robot's stack) instead of starting one."""
+        loopback port (another robot's stack) instead of starting one. `secrets_dir`
+        (`intentreact credentials`): every service authenticates and this session's own bus
+        is the operator. `compose`: the services of that file instead of the repository's."""
         self.own_router = router_port is None
         self.port = free_port() if router_port is None else router_port
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
@@ -42,6 +46,10 @@ class StackSession:
         self.startup_timeout_s = startup_timeout_s
         self.robot_id = robot_id or BusSettings().robot_id
         env: dict[str, str] = {"IR_ROBOT_ID": self.robot_id}
+        self.secrets_dir = secrets_dir
+        self.compose = compose
+        if secrets_dir is not None:
+            env["IR_SECRETS_DIR"] = str(secrets_dir)
         for cfg in configs.values():
             env.update(config_env(cfg))
         self.env = env
@@ -62,23 +70,32 @@ class StackSession:
             env=self.env,
             log_path=self.log_path,
             with_router=self.own_router,
+            **({"compose": self.compose} if self.compose else {}),
         )
         self.launcher.start()
         if self.restart:
             self._supervisor = threading.Thread(target=self._supervise, daemon=True)
             self._supervisor.start()
         try:
-            self.bus = Bus(
-                BusSettings(
-                    connect=[self.endpoint], robot_id=self.robot_id, connect_timeout_ms=20000
-                )
-            )
+            self.bus = Bus(self.bus_settings(security.OPERATOR))
             self._handles.append(self.bus.subscribe(keys.SIM_TRUTH, self._on_truth))
             self.wait_healthy()
         except BaseException:
             self.__exit__(None, None, None)
             raise
         return self
+
+    def bus_settings(self, user: str) -> BusSettings:
+        """Settings for a session of this stack's (authenticated as `user` with secrets)."""
+        who = {}
+        if self.secrets_dir is not None:
+            who = {
+                "user": user,
+                "password_file": str(security.password_path(self.secrets_dir, user)),
+            }
+        return BusSettings(
+            connect=[self.endpoint], robot_id=self.robot_id, connect_timeout_ms=20000, **who
+        )
 
     def _supervise(self) -> None:
         while not self._closing.wait(0.05):

@@ -111,6 +111,49 @@ def up(
 
 
 @app.command()
+def credentials(
+    out: Path = typer.Argument(..., help="secrets directory (keep it out of the repository)"),
+    users: str = typer.Option(
+        "", help="comma list (default: every service, operator, robot, offboard)"
+    ),
+) -> None:
+    """Make (or extend) the router's users.txt and one <user>.password per identity, with
+    random passwords, readable by the owner only. Run the stack with IR_SECRETS_DIR=OUT."""
+    from shared import security
+
+    names = [u.strip() for u in users.split(",") if u.strip()] or None
+    try:
+        table = security.make_credentials(out, names)
+    except ValueError as e:
+        raise typer.BadParameter(str(e)) from e
+    typer.echo(
+        f"credentials: {len(table)} identities in {out}/{security.USERS_FILE}: {', '.join(table)}"
+    )
+
+
+@app.command()
+def certs(
+    out: Path = typer.Argument(..., help="secrets directory (keep it out of the repository)"),
+    names: str = typer.Option(
+        "robot,offboard", help="comma list: one certificate each (CN = name)"
+    ),
+    hosts: str = typer.Option("", help="extra host names / IPs every certificate is valid for"),
+) -> None:
+    """A private CA and a TLS certificate per router (openssl, P-256), for the robot/offboard
+    router link (docs/security.md)."""
+    from shared import security
+
+    wanted = [n.strip() for n in names.split(",") if n.strip()]
+    extra = [h.strip() for h in hosts.split(",") if h.strip()]
+    try:
+        made = security.make_certs(out, wanted, extra)
+    except (ValueError, RuntimeError) as e:
+        typer.echo(f"certs: {e}", err=True)
+        raise typer.Exit(1) from e
+    typer.echo(f"certs: CA {out}/{security.CA_FILE}; " + ", ".join(str(p) for p in made))
+
+
+@app.command()
 def status(
     connect: str = typer.Option("tcp/127.0.0.1:7447", help="router endpoint"),
     robot_id: str = typer.Option("robot0"),
@@ -119,15 +162,14 @@ def status(
 ) -> None:
     """List live services (liveliness tokens) with their latest stats."""
     from shared import keys
-    from shared.bus import Bus, BusSettings
+    from shared.bus import BusSettings, open_or_exit
     from shared.messages import ServiceStats
 
-    settings = BusSettings(connect=[connect], robot_id=robot_id, connect_timeout_ms=3000)
     try:
-        bus = Bus(settings)
-    except Exception as e:  # zenoh raises ZError when no router answers
-        raise SystemExit(f"no router at {connect}: {e}. Start one with 'intentreact up'.") from e
-    with bus:
+        settings = BusSettings(connect=[connect], robot_id=robot_id, connect_timeout_ms=3000)
+    except ValueError as e:  # a bad IR_* setting, named by the validator
+        raise SystemExit(f"bad connection settings: {e}") from e
+    with open_or_exit(settings) as bus:
         if fleet:
             chan = bus.fleet_channel(keys.STATS_ALL, ServiceStats, size=256)
             tokens = bus.fleet_alive(keys.HEALTH_ALL)

@@ -31,7 +31,7 @@ def stop_on_signals():
 
 def bus_for(connect: str | None, robot_id: str | None):
     """A bus from the environment's settings with the command line's overrides."""
-    from shared.bus import Bus, BusSettings
+    from shared.bus import BusSettings, open_or_exit
 
     over: dict = {"connect_timeout_ms": 3000}
     if connect:
@@ -42,12 +42,7 @@ def bus_for(connect: str | None, robot_id: str | None):
         settings = BusSettings(**over)
     except ValueError as e:
         raise SystemExit(f"bad bus settings: {e}") from e
-    try:
-        return Bus(settings)
-    except Exception as e:  # zenoh raises its own ZError when no router answers
-        raise SystemExit(
-            f"no router at {settings.connect}: {e}. Start one with 'intentreact up'."
-        ) from e
+    return open_or_exit(settings)
 
 
 @record_app.callback()

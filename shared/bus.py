@@ -6,14 +6,15 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Literal
 
 import zenoh
 import zenoh.shm
-from pydantic import Field, field_validator
+from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from shared import clock, codec, keys
+from shared import clock, codec, keys, security
 from shared.messages import Message
 
 
@@ -32,6 +33,19 @@ class BusSettings(BaseSettings):
     # Per-process shared-memory pool for payloads >= 64 KiB (see ShmWriter); 0 turns it off
     # (e.g. a container whose small /dev/shm cannot hold it); zenoh then copies as usual.
     shm_pool_bytes: int = Field(16 * 1024 * 1024, ge=0)
+    # Authentication (shared.security): the identity this process presents to the router,
+    # with its password from a file (IR_PASSWORD_FILE) or the environment (IR_PASSWORD).
+    user: str = ""
+    password_file: str = ""
+    password: SecretStr = SecretStr("")
+    # TLS for tls/ endpoints: the CA that signed the routers' certificates; a certificate and
+    # key of this process's own (routers: served on tls/ listeners and shown when linking);
+    # tls_mtls: mutual TLS (router-to-router links): listeners demand a client certificate
+    # and connections show this one; both ends of a link set it.
+    tls_ca: str = ""
+    tls_cert: str = ""
+    tls_key: str = ""
+    tls_mtls: bool = False
 
     @field_validator("robot_id")
     @classmethod
@@ -47,6 +61,35 @@ class BusSettings(BaseSettings):
                 raise ValueError(f"endpoint {e!r} must look like tcp/HOST:PORT")
         return v
 
+    @model_validator(mode="after")
+    def _security(self) -> BusSettings:
+        if self.user:
+            keys.health(self.user)  # the service-name rule; raises naming the bad name
+        if bool(self.tls_cert) != bool(self.tls_key):
+            raise ValueError(
+                f"IR_TLS_CERT={self.tls_cert!r} and IR_TLS_KEY={self.tls_key!r}: give both or "
+                "neither"
+            )
+        tls = [e for e in self.connect + self.listen if e.startswith("tls/")]
+        if tls and not self.tls_ca:
+            raise ValueError(f"tls endpoints {tls} need IR_TLS_CA (the CA certificate file)")
+        for name in ("tls_ca", "tls_cert", "tls_key", "password_file"):
+            path = getattr(self, name)
+            if path and not Path(path).is_file():
+                raise ValueError(f"IR_{name.upper()}={path!r}: no such file")
+        return self
+
+    def secret(self) -> str:
+        """This identity's password (file first, then IR_PASSWORD); '' without a user."""
+        if not self.user:
+            return ""
+        if self.password_file:
+            return security.read_password(self.password_file)
+        pw = self.password.get_secret_value()
+        if not pw:
+            raise ValueError(f"IR_USER={self.user!r} needs IR_PASSWORD_FILE or IR_PASSWORD")
+        return pw
+
 
 def zenoh_config(s: BusSettings) -> zenoh.Config:
     c = zenoh.Config()
@@ -57,6 +100,18 @@ def zenoh_config(s: BusSettings) -> zenoh.Config:
     c.insert_json5("transport/link/tx/lease", json.dumps(s.lease_ms))
     if s.mode != "router":
         c.insert_json5("connect/timeout_ms", json.dumps(s.connect_timeout_ms))
+    if s.user:
+        c.insert_json5("transport/auth/usrpwd/user", json.dumps(s.user))
+        c.insert_json5("transport/auth/usrpwd/password", json.dumps(s.secret()))
+    tls = "transport/link/tls/"
+    if s.tls_ca:
+        c.insert_json5(tls + "root_ca_certificate", json.dumps(s.tls_ca))
+    if s.tls_cert:
+        for side in ("listen", "connect"):
+            c.insert_json5(f"{tls}{side}_certificate", json.dumps(s.tls_cert))
+            c.insert_json5(f"{tls}{side}_private_key", json.dumps(s.tls_key))
+    if s.tls_mtls:
+        c.insert_json5(tls + "enable_mtls", "true")
     return c
 
 
@@ -124,6 +179,23 @@ class Channel:
 
     def close(self) -> None:
         self._sub.undeclare()
+
+
+def open_or_exit(settings: BusSettings) -> Bus:
+    """A session for a command-line tool: on failure, exit with what to check (no router,
+    or a router with authentication that refused these credentials)."""
+    try:
+        return Bus(settings)
+    except Exception as e:  # zenoh raises its own ZError when no router answers
+        who = (
+            f"as user {settings.user!r} (wrong password, or not in the router's users file?)"
+            if settings.user
+            else "(a router with authentication also refuses sessions without IR_USER)"
+        )
+        raise SystemExit(
+            f"no router at {', '.join(settings.connect)} accepted a session {who}: {e}. "
+            "Start one with 'intentreact up'."
+        ) from e
 
 
 class Bus:

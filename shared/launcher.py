@@ -20,6 +20,8 @@ from pathlib import Path
 
 import yaml
 
+from shared import security
+
 REPO = Path(__file__).resolve().parent.parent
 COMPOSE = REPO / "docker-compose.yml"
 ROUTER_SERVICE = "router"
@@ -109,6 +111,16 @@ class Launcher:
         self.endpoint = f"tcp/127.0.0.1:{port}"
         self.specs = compose_services(compose, profiles=profiles)
         self.extra_env = env or {}
+        # IR_SECRETS_DIR (from `intentreact credentials`): every child authenticates as its
+        # own name and the embedded router refuses anyone who does not (shared.security)
+        self.secrets_dir = self.extra_env.get("IR_SECRETS_DIR") or os.environ.get(
+            "IR_SECRETS_DIR", ""
+        )
+        if self.secrets_dir and not (Path(self.secrets_dir) / security.USERS_FILE).is_file():
+            raise SystemExit(
+                f"IR_SECRETS_DIR={self.secrets_dir!r} has no {security.USERS_FILE}: run "
+                f"`intentreact credentials {self.secrets_dir}` first"
+            )
         self.with_router = with_router
         self.children: list[Supervised] = []
         self._width = max([len(s.name) for s in self.specs] + [8])
@@ -142,21 +154,31 @@ class Launcher:
         ).start()
         child.proc, child.started_at, child.restart_at = p, time.monotonic(), None
 
+    def identity(self, name: str) -> dict[str, str]:
+        """The environment that makes a child authenticate as `name` ({} without secrets)."""
+        if not self.secrets_dir:
+            return {}
+        return {
+            "IR_USER": name,
+            "IR_PASSWORD_FILE": str(security.password_path(self.secrets_dir, name)),
+        }
+
     def start(self) -> None:
         common = {"IR_CONNECT": json.dumps([self.endpoint])}
         if self.with_router:
-            router = Supervised(
-                "router",
-                [sys.executable, "-m", "shared.router"],
-                {"IR_LISTEN": json.dumps([self.endpoint])},
-            )
+            router_env = {"IR_LISTEN": json.dumps([self.endpoint])}
+            if self.secrets_dir:
+                users = Path(self.secrets_dir) / security.USERS_FILE
+                router_env["IR_ROUTER_USERS_FILE"] = str(users)
+            router = Supervised("router", [sys.executable, "-m", "shared.router"], router_env)
             self.children.append(router)
             self._run(router)
         for s in self.specs:
             argv = (
                 [sys.executable, *s.command[1:]] if s.command[0].startswith("python") else s.command
             )
-            child = Supervised(s.name, argv, {**s.env, **common, **self.extra_env})
+            env = {**s.env, **self.identity(s.name), **common, **self.extra_env}
+            child = Supervised(s.name, argv, env)
             self.children.append(child)
             self._run(child)
 
@@ -212,7 +234,7 @@ class Launcher:
         stop = threading.Event()
         signal.signal(signal.SIGINT, lambda *_: stop.set())
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
-        publisher = _StatsPublisher(self.endpoint)
+        publisher = _StatsPublisher(self.endpoint, self.identity("launcher"))
         next_stats = time.monotonic()
         try:
             while not stop.wait(0.05):
@@ -229,8 +251,9 @@ class Launcher:
 class _StatsPublisher:
     """`stats/launcher` on the router the launcher runs; quiet until the router answers."""
 
-    def __init__(self, endpoint: str) -> None:
+    def __init__(self, endpoint: str, identity: dict[str, str]) -> None:
         self.endpoint = endpoint
+        self.identity = identity
         self.bus = None
         self.started = time.time()
 
@@ -241,7 +264,10 @@ class _StatsPublisher:
 
         if self.bus is None:
             try:
-                self.bus = Bus(BusSettings(connect=[self.endpoint], connect_timeout_ms=200))
+                who = {"user": self.identity.get("IR_USER", "")}
+                if who["user"]:
+                    who["password_file"] = self.identity["IR_PASSWORD_FILE"]
+                self.bus = Bus(BusSettings(connect=[self.endpoint], connect_timeout_ms=200, **who))
             except Exception:  # zenoh raises ZError while no router answers: try next period
                 return
         now = time.time()

@@ -87,28 +87,41 @@ class Proc:
 
 
 class Cluster:
-    """A router on a free loopback port plus services connected to it, for one test."""
+    """A router on a free loopback port plus services connected to it, for one test. With
+    `secrets_dir` (shared.security) the router demands authentication and applies access
+    control, and each process started here authenticates as its name."""
 
-    def __init__(self, robot_id: str) -> None:
+    def __init__(self, robot_id: str, secrets_dir: Path | None = None) -> None:
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.robot_id = robot_id
+        self.secrets_dir = secrets_dir
         self.procs: list[Proc] = []
         self.router: Proc | None = None
 
-    def env(self, extra: dict[str, str] | None = None) -> dict[str, str]:
+    def identity(self, user: str) -> dict[str, str]:
+        if self.secrets_dir is None:
+            return {}
+        return {
+            "IR_USER": user,
+            "IR_PASSWORD_FILE": str(Path(self.secrets_dir) / f"{user}.password"),
+        }
+
+    def env(self, extra: dict[str, str] | None = None, user: str = "") -> dict[str, str]:
         return {
             "IR_CONNECT": json.dumps([self.endpoint]),
             "IR_ROBOT_ID": self.robot_id,
+            **self.identity(user),
             **(extra or {}),
         }
 
-    def start_router(self) -> Proc:
+    def start_router(self, extra: dict[str, str] | None = None) -> Proc:
         if self.router is None:
+            env = {"IR_LISTEN": json.dumps([self.endpoint])}
+            if self.secrets_dir is not None:
+                env["IR_ROUTER_USERS_FILE"] = str(Path(self.secrets_dir) / "users.txt")
             self.router = Proc(
-                "router",
-                [sys.executable, "-m", "shared.router"],
-                {"IR_LISTEN": json.dumps([self.endpoint])},
+                "router", [sys.executable, "-m", "shared.router"], {**env, **(extra or {})}
             )
             self.procs.append(self.router)
         else:
@@ -122,13 +135,16 @@ class Cluster:
         return self.router
 
     def start(self, name: str, module: str, env: dict[str, str] | None = None) -> Proc:
-        p = Proc(name, [sys.executable, "-m", module], self.env(env))
+        p = Proc(name, [sys.executable, "-m", module], self.env(env, user=name))
         self.procs.append(p)
         return p
 
-    def bus(self, **kw):
+    def bus(self, user: str = "operator", **kw):
+        """A session of this test's own; with secrets it authenticates as `user`."""
         from shared.bus import Bus, BusSettings
 
+        if self.secrets_dir is not None and user:
+            kw = {"user": user, "password_file": self.identity(user)["IR_PASSWORD_FILE"], **kw}
         return Bus(
             BusSettings(
                 connect=[self.endpoint], robot_id=self.robot_id, connect_timeout_ms=10000, **kw

@@ -65,12 +65,13 @@ def map_build(
 
 
 def _bus(connect: str, robot_id: str):
-    from shared.bus import Bus, BusSettings
+    from shared.bus import BusSettings, open_or_exit
 
     try:
-        return Bus(BusSettings(connect=[connect], robot_id=robot_id, connect_timeout_ms=3000))
-    except Exception as e:  # zenoh raises its own ZError when no router answers
-        raise SystemExit(f"no router at {connect}: {e}. Start one with 'intentreact up'.") from e
+        settings = BusSettings(connect=[connect], robot_id=robot_id, connect_timeout_ms=3000)
+    except ValueError as e:  # a bad IR_* setting, named by the validator
+        raise SystemExit(f"bad connection settings: {e}") from e
+    return open_or_exit(settings)
 
 
 @intent_app.command("use")

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import os
 import signal
-import threading
 import time
 
 import pytest
@@ -16,29 +15,15 @@ from evaluation import methods
 from evaluation.session import StackSession
 from evaluation.stack import StackOptions, imitate_map, service_configs
 from services.sim.config import SimServiceConfig
-from shared import codec, keys
-from shared.messages import SimReset, SimTruth
+from shared import keys
+from shared.messages import SimReset
 from shared.procs import wait_until
+from tests.integration.support import Truths
 
 SEED = 100001  # an imitate episode of about 17 s of robot time: room for four kills
 KILLED = ("perception", "planner", "controller", "safety")
 STOP_S = 0.3
 BACK_S = 5.0
-
-
-class Truths:
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.items: list[SimTruth] = []
-
-    def on(self, _key: str, payload: bytes) -> None:
-        t = codec.decode(payload, SimTruth)
-        with self.lock:
-            self.items.append(t)
-
-    def after(self, t0: float) -> list[SimTruth]:
-        with self.lock:
-            return [t for t in self.items if t.stamp > t0]
 
 
 def _wait(pred, timeout: float, what: str, log) -> object:
