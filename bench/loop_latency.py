@@ -1,9 +1,11 @@
 """End-to-end loop latency: camera stamp (image rendered) -> velocity command received by the
 simulator, through router + perception + planner + controller + safety as separate processes
-over Zenoh with the simulator in real time at 10 Hz; next to the very same stages called
-in-process on the same kind of frames, measured in one run.
+over Zenoh with the simulator in real time at each camera rate (10 Hz, as the demo, and 30 Hz);
+next to the very same stages called in-process on the same kind of frames, measured in one
+run. At each rate it also counts the frames the stack dropped: frames the simulator rendered
+(one truth message each) that no velocity command answered.
 
-    .venv/bin/python bench/loop_latency.py [--seconds 30] [--method intentreact]
+    .venv/bin/python bench/loop_latency.py [--seconds 30] [--camera-hz 10,30] [--method intentreact]
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from services.sim.logic import SimLogic  # noqa: E402
 from services.sim.scene import generate_scene  # noqa: E402
 from services.sim.world import Simulator  # noqa: E402
 from shared import codec, keys  # noqa: E402
-from shared.messages import ServiceStats, SimReset, VelocityCommand  # noqa: E402
+from shared.messages import ServiceStats, SimReset, SimTruth, VelocityCommand  # noqa: E402
 
 
 def pct(a, q):
@@ -60,13 +62,18 @@ def in_process(method, map_path, ep, sim, geo, n: int) -> np.ndarray:
     return np.array(lat[5:]) * 1e3
 
 
-def distributed(method, map_path, ep, seconds: float, offset: float) -> dict:
+def distributed(method, map_path, ep, seconds: float, offset: float, camera_hz: float) -> dict:
     cfgs = service_configs(method, map_path, ep.goal_object, StackOptions(), lockstep=False)
     cfgs["sim"] = SimServiceConfig(
-        mode="realtime", camera_hz=10.0, max_steps=100000, scene_seed=ep.scene_seed
+        mode="realtime", camera_hz=camera_hz, max_steps=1000000, scene_seed=ep.scene_seed
     )
     stats: dict[str, ServiceStats] = {}
     lat: list[float] = []
+    frames: list[int] = []
+    answered: set[int] = set()
+
+    def on_truth(_k, p):
+        frames.append(codec.decode(p, SimTruth).step)
 
     def on_stats(_k, p):
         s = codec.decode(p, ServiceStats)
@@ -74,16 +81,20 @@ def distributed(method, map_path, ep, seconds: float, offset: float) -> dict:
 
     def on_cmd(_k, p):  # the same measure taken by this client, as a cross-check
         c = codec.decode(p, VelocityCommand)
+        answered.add(c.seq)
         if not c.stopped:
             lat.append((time.time() - c.stamp) * 1e3)
 
     with StackSession(cfgs, REPO / "runs" / "loop_latency.log") as session:
         session.subscribe(keys.STATS_ALL, on_stats)
         session.subscribe(keys.CMD, on_cmd)
+        session.subscribe(keys.SIM_TRUTH, on_truth)
         session.reset(SimReset(scene_seed=ep.scene_seed, task="imitate", heading_offset_deg=offset))
         time.sleep(3)  # warm-up: first inferences, caches
         lat.clear()
+        first = len(frames)
         time.sleep(seconds)
+        window = frames[first:-3]  # the last few may still be on their way
         sim_stats = stats.get("sim")
     extra = sim_stats.extra if sim_stats else {}
     return {
@@ -91,42 +102,62 @@ def distributed(method, map_path, ep, seconds: float, offset: float) -> dict:
         "sim_p99": extra.get("loop_latency_ms_p99"),
         "client": np.array(lat),
         "stages": {k: (v.latency_ms_p50, v.latency_ms_p99) for k, v in stats.items()},
+        "frames": len(window),
+        "dropped": sum(1 for f in window if f not in answered),
     }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--seconds", type=float, default=30.0, help="measured seconds per rate")
+    ap.add_argument("--camera-hz", default="10,30", help="comma list of camera rates")
     ap.add_argument("--method", default="intentreact")
     ap.add_argument("--seed", type=int, default=100001)
     ap.add_argument("--offset", type=float, default=0.0)
     a = ap.parse_args()
+    rates = [float(r) for r in a.camera_hz.split(",") if r.strip()]
     method = methods.get(a.method)
     scene = generate_scene(a.seed)
     sim, geo = Simulator(scene), Geodesic(scene)
     ep = make_episodes(a.seed, "imitate", 1, geodesic=geo)[0]
     map_path = map_for(ep, sim, REPO / "runs" / "maps")
-    d = distributed(method, map_path, ep, a.seconds, a.offset)
+    runs = {hz: distributed(method, map_path, ep, a.seconds, a.offset, hz) for hz in rates}
     ip = in_process(method, map_path, ep, sim, geo, int(a.seconds * 10))
-    c = d["client"]
-    print(f"method={a.method} seed={a.seed} camera 10 Hz, {a.seconds:.0f} s, {len(c)} commands")
-    print(f"{'path':<34} {'p50 ms':>8} {'p99 ms':>8}")
-    print(f"{'distributed (sim-measured)':<34} {d['sim_p50']:8.2f} {d['sim_p99']:8.2f}")
-    print(f"{'distributed (client-measured)':<34} {pct(c, 50):8.2f} {pct(c, 99):8.2f}")
-    print(f"{'in-process, same stages':<34} {pct(ip, 50):8.2f} {pct(ip, 99):8.2f}")
-    print(f"ratio distributed/in-process p50: {d['sim_p50'] / pct(ip, 50):.2f}")
-    for k, (p50, p99) in sorted(d["stages"].items()):
-        print(f"  stage {k:<11} handle p50 {p50:6.2f} ms  p99 {p99:6.2f} ms")
-    print(
-        json.dumps(
-            {
-                "distributed_p50": d["sim_p50"],
-                "distributed_p99": d["sim_p99"],
-                "inprocess_p50": pct(ip, 50),
-                "inprocess_p99": pct(ip, 99),
-            }
+    print(f"method={a.method} seed={a.seed}, {a.seconds:.0f} s per camera rate")
+    print(f"{'path':<40} {'p50 ms':>8} {'p99 ms':>8} {'frames':>7} {'dropped':>8}")
+    summary = {"inprocess_p50": pct(ip, 50), "inprocess_p99": pct(ip, 99)}
+    for hz, d in runs.items():
+        c = d["client"]
+        period = 1e3 / hz
+        print(
+            f"{f'distributed {hz:g} Hz (sim-measured)':<40} {d['sim_p50']:8.2f} {d['sim_p99']:8.2f} "
+            f"{d['frames']:7d} {d['dropped']:8d}"
         )
+        print(
+            f"{f'distributed {hz:g} Hz (client-measured)':<40} {pct(c, 50):8.2f} {pct(c, 99):8.2f}"
+        )
+        ok = d["sim_p99"] <= period and d["dropped"] == 0
+        print(
+            f"  {hz:g} Hz: p99 {'within' if ok else 'NOT within'} one frame period ({period:.1f} ms) "
+            f"with {d['dropped']} frames dropped"
+        )
+        for k, (p50, p99) in sorted(d["stages"].items()):
+            print(f"  stage {k:<11} handle p50 {p50:6.2f} ms  p99 {p99:6.2f} ms")
+        summary[f"distributed_{hz:g}hz"] = {
+            "p50": d["sim_p50"],
+            "p99": d["sim_p99"],
+            "frames": d["frames"],
+            "dropped": d["dropped"],
+        }
+    print(f"{'in-process, same stages':<40} {pct(ip, 50):8.2f} {pct(ip, 99):8.2f}")
+    base = runs[rates[0]]
+    print(
+        f"ratio distributed ({rates[0]:g} Hz)/in-process p50: {base['sim_p50'] / pct(ip, 50):.2f}"
     )
+    from bench.sim_fps import machine_line
+
+    print(machine_line())
+    print(json.dumps(summary))
 
 
 if __name__ == "__main__":

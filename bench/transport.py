@@ -14,6 +14,9 @@ machine noise hits all of them alike:
   is zenoh itself: the floor.
 * ``raw-bytes``: the same, but the echo copies the payload into ``bytes`` and publishes
   those, as any Python program that reads its input must.
+* ``raw-codec``: the bare echo decodes + validates the payload into its message and encodes
+  it again in its zenoh callback, and the client decodes the answer: the codec's share, with
+  none of the service runtime (inbox, receive loop, counters, checks) around it.
 * ``runtime``: the client ``Bus.publish``-es a ``CameraFrame`` (sets ``sent``, encodes,
   puts); the echo is a real ``run_service`` process (zenoh callback -> inbox -> receive
   loop -> decode + validate -> logic -> encode -> put); the client's ``Bus.subscribe``
@@ -48,7 +51,7 @@ from shared.messages import CameraFrame, IntentSelect  # noqa: E402
 from shared.service import Logic, ServiceConfig, run_service  # noqa: E402
 
 SIZES = {"1KB": (8, 16), "100KB": (80, 160), "1MB": (256, 512)}  # 8 bytes per pixel
-PATHS = ("raw-fwd", "raw-bytes", "runtime")
+PATHS = ("raw-fwd", "raw-bytes", "raw-codec", "runtime")
 WARMUP = 30
 
 
@@ -78,11 +81,21 @@ def serve(kind: str, endpoint: str, robot_id: str) -> None:
         s = bus.session
         fwd = s.declare_publisher(bus.key("raw/fwd/pong"))
         byt = s.declare_publisher(bus.key("raw/bytes/pong"))
+        cod = s.declare_publisher(
+            bus.key("raw/codec/pong"), congestion_control=zenoh.CongestionControl.BLOCK
+        )
+
+        def codec_echo(sample: zenoh.Sample) -> None:
+            msg = codec.decode(payload_bytes(sample.payload), CameraFrame)
+            msg.sent = time.time()
+            cod.put(codec.encode(msg))
+
         handles = [
             s.declare_subscriber(bus.key("raw/fwd/ping"), lambda x: fwd.put(x.payload)),
             s.declare_subscriber(
                 bus.key("raw/bytes/ping"), lambda x: byt.put(payload_bytes(x.payload))
             ),
+            s.declare_subscriber(bus.key("raw/codec/ping"), codec_echo),
             bus.token("health/bench_raw"),
         ]
         threading.Event().wait()
@@ -99,15 +112,23 @@ class Client:
         self.subs = [
             s.declare_subscriber(bus.key("raw/fwd/pong"), self._on_raw),
             s.declare_subscriber(bus.key("raw/bytes/pong"), self._on_raw),
+            s.declare_subscriber(bus.key("raw/codec/pong"), self._on_decoded),
             bus.subscribe("bench/pong", self._on_msg),
         ]
         self.raw_pubs = {
             "raw-fwd": s.declare_publisher(bus.key("raw/fwd/ping")),
             "raw-bytes": s.declare_publisher(bus.key("raw/bytes/ping")),
+            "raw-codec": s.declare_publisher(
+                bus.key("raw/codec/ping"), congestion_control=zenoh.CongestionControl.BLOCK
+            ),
         }
 
     def _on_raw(self, sample) -> None:
         self.last = payload_bytes(sample.payload)
+        self.got.set()
+
+    def _on_decoded(self, sample) -> None:
+        self.last = codec.decode(payload_bytes(sample.payload), CameraFrame)
         self.got.set()
 
     def _on_msg(self, _key: str, payload: bytes) -> None:
@@ -228,7 +249,10 @@ def report(res: dict, rates: dict) -> dict:
         rf, rb = p50["runtime"] / p50["raw-fwd"], p50["runtime"] / p50["raw-bytes"]
         print(f"{name:>6} {r['bytes']:>8} {cells} {rf:7.2f} {rb:8.2f}")
         summary[name] = {"p50_ms": p50, "p99_ms": p99, "ratio_fwd": rf, "ratio_bytes": rb}
-    print("(ms; rt/fwd = runtime p50 / raw-fwd p50; target <= 1.5 at 100KB and 1MB)")
+    print(
+        "(ms; rt/fwd = runtime p50 / raw-fwd p50; targets <= 1.3 at 100KB and 1MB, <= 1.5 at "
+        "1KB; raw-codec - raw-bytes is the codec's share, runtime - raw-codec the runtime's)"
+    )
     print(
         f"small messages (IntentSelect, {rates['bytes']} B, one way): "
         f"raw {rates['raw']:,.0f} msg/s, runtime {rates['runtime']:,.0f} msg/s "
@@ -267,6 +291,9 @@ def main() -> None:
                 s.undeclare()
         rates = throughput(c.endpoint, a.robot, a.small)
         print(json.dumps(report(res, rates)))
+        from bench.sim_fps import machine_line
+
+        print(machine_line())
     finally:
         for p in echoes:
             p.terminate()

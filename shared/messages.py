@@ -34,6 +34,15 @@ def _as_array(value: Any) -> np.ndarray:
 Array = Annotated[Any, BeforeValidator(_as_array)]
 
 
+# `dtype.name` costs ~1.7 us a call and every decoded array is checked: look the common
+# dtypes up by the dtype object instead (~0.05 us)
+_NAMES = {
+    np.dtype(n): n
+    for n in ("bool", "uint8", "int8", "uint16", "int16", "int32", "uint32", "int64", "uint64")
+    + ("float16", "float32", "float64")
+}
+
+
 def check_array(
     name: str, a: np.ndarray | None, dtype: str | tuple[str, ...], ndim: int, shape=None
 ) -> None:
@@ -41,8 +50,9 @@ def check_array(
     if a is None:
         return
     dtypes = (dtype,) if isinstance(dtype, str) else dtype
-    if a.dtype.name not in dtypes:
-        raise ValueError(f"{name}: dtype {a.dtype.name}, expected {' or '.join(dtypes)}")
+    kind = _NAMES.get(a.dtype) or a.dtype.name
+    if kind not in dtypes:
+        raise ValueError(f"{name}: dtype {kind}, expected {' or '.join(dtypes)}")
     if a.ndim != ndim:
         raise ValueError(f"{name}: shape {a.shape} has {a.ndim} dims, expected {ndim}")
     if shape is not None:
