@@ -22,7 +22,7 @@ from shared.bus import Bus, BusSettings
 from shared.launcher import COMPOSE
 from shared.messages import SimReset
 from shared.procs import wait_until
-from tests.integration.test_kill_during_episode import Truths
+from tests.integration.support import Truths
 
 REPO = COMPOSE.parent
 SCRIPT = REPO / "scripts" / "containers.sh"
