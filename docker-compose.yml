@@ -56,6 +56,21 @@ services:
       IR_ROBOT_ID: robot0
       IR_SIM_MODE: realtime
 
+  # Perception, planner, controller and safety in one process: messages between them are
+  # handed over in memory instead of crossing the router (docs/performance.md). Instead of the
+  # four above: docker compose --profile sim --profile colocated up router sim colocated
+  # `intentreact up --colocate perception,planner,controller,safety` runs the same placement.
+  colocated:
+    <<: *service
+    profiles: ["colocated"]
+    command: ["python", "-m", "services.colocate", "perception", "planner", "controller", "safety"]
+    environment:
+      IR_CONNECT: '["tcp/router:7447"]'
+      IR_ROBOT_ID: robot0
+      IR_PERCEPTION_MAP_PATH: data/map.irmap
+      IR_PLANNER_MAP_PATH: data/map.irmap
+      IR_CONTROLLER_WEIGHTS: weights/intentreact.pt
+
   # Foxglove viewer (docs/viz.md): `docker compose --profile viz up viz`, then open
   # ws://localhost:8765 in Foxglove. It listens on all interfaces inside the container;
   # the port is published on the host's loopback only (the server has no authentication).

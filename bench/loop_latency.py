@@ -1,11 +1,12 @@
 """End-to-end loop latency: camera stamp (image rendered) -> velocity command received by the
-simulator, through router + perception + planner + controller + safety as separate processes
-over Zenoh with the simulator in real time at each camera rate (10 Hz, as the demo, and 30 Hz);
-next to the very same stages called in-process on the same kind of frames, measured in one
-run. At each rate it also counts the frames the stack dropped: frames the simulator rendered
+simulator, through router + perception + planner + controller + safety over Zenoh with the
+simulator in real time at each camera rate (10 Hz, as the demo, and 30 Hz), in each placement
+(one process per service; the four co-located in one process), next to the very same stages
+called in-process on the same kind of frames, measured in one run. At each rate it also counts the frames the stack dropped: frames the simulator rendered
 (one truth message each) that no velocity command answered.
 
-    .venv/bin/python bench/loop_latency.py [--seconds 30] [--camera-hz 10,30] [--method intentreact]
+    .venv/bin/python bench/loop_latency.py [--seconds 30] [--camera-hz 10,30]
+        [--placements separate,colocated] [--method intentreact]
 """
 
 from __future__ import annotations
@@ -62,7 +63,12 @@ def in_process(method, map_path, ep, sim, geo, n: int) -> np.ndarray:
     return np.array(lat[5:]) * 1e3
 
 
-def distributed(method, map_path, ep, seconds: float, offset: float, camera_hz: float) -> dict:
+TOGETHER = ("perception", "planner", "controller", "safety")
+
+
+def distributed(
+    method, map_path, ep, seconds: float, offset: float, camera_hz: float, colocated: bool
+) -> dict:
     cfgs = service_configs(method, map_path, ep.goal_object, StackOptions(), lockstep=False)
     cfgs["sim"] = SimServiceConfig(
         mode="realtime", camera_hz=camera_hz, max_steps=1000000, scene_seed=ep.scene_seed
@@ -85,7 +91,9 @@ def distributed(method, map_path, ep, seconds: float, offset: float, camera_hz: 
         if not c.stopped:
             lat.append((time.time() - c.stamp) * 1e3)
 
-    with StackSession(cfgs, REPO / "runs" / "loop_latency.log") as session:
+    with StackSession(
+        cfgs, REPO / "runs" / "loop_latency.log", colocate=TOGETHER if colocated else ()
+    ) as session:
         session.subscribe(keys.STATS_ALL, on_stats)
         session.subscribe(keys.CMD, on_cmd)
         session.subscribe(keys.SIM_TRUTH, on_truth)
@@ -111,6 +119,12 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=30.0, help="measured seconds per rate")
     ap.add_argument("--camera-hz", default="10,30", help="comma list of camera rates")
+    ap.add_argument(
+        "--placements",
+        default="separate,colocated",
+        help="separate: one process per service; colocated: perception, planner, controller "
+        "and safety in one (intentreact up --colocate), the simulator in its own",
+    )
     ap.add_argument("--method", default="intentreact")
     ap.add_argument("--seed", type=int, default=100001)
     ap.add_argument("--offset", type=float, default=0.0)
@@ -121,39 +135,43 @@ def main() -> None:
     sim, geo = Simulator(scene), Geodesic(scene)
     ep = make_episodes(a.seed, "imitate", 1, geodesic=geo)[0]
     map_path = map_for(ep, sim, REPO / "runs" / "maps")
-    runs = {hz: distributed(method, map_path, ep, a.seconds, a.offset, hz) for hz in rates}
+    placements = [p for p in a.placements.split(",") if p]
+    for p in placements:
+        if p not in ("separate", "colocated"):
+            raise SystemExit(f"--placements: unknown placement {p!r} (separate, colocated)")
+    runs = {
+        (hz, p): distributed(method, map_path, ep, a.seconds, a.offset, hz, p == "colocated")
+        for hz in rates
+        for p in placements
+    }
     ip = in_process(method, map_path, ep, sim, geo, int(a.seconds * 10))
     print(f"method={a.method} seed={a.seed}, {a.seconds:.0f} s per camera rate")
     print(f"{'path':<40} {'p50 ms':>8} {'p99 ms':>8} {'frames':>7} {'dropped':>8}")
     summary = {"inprocess_p50": pct(ip, 50), "inprocess_p99": pct(ip, 99)}
-    for hz, d in runs.items():
+    for (hz, place), d in runs.items():
         c = d["client"]
         period = 1e3 / hz
         print(
-            f"{f'distributed {hz:g} Hz (sim-measured)':<40} {d['sim_p50']:8.2f} {d['sim_p99']:8.2f} "
+            f"{f'{place} {hz:g} Hz (sim-measured)':<40} {d['sim_p50']:8.2f} {d['sim_p99']:8.2f} "
             f"{d['frames']:7d} {d['dropped']:8d}"
         )
-        print(
-            f"{f'distributed {hz:g} Hz (client-measured)':<40} {pct(c, 50):8.2f} {pct(c, 99):8.2f}"
-        )
+        print(f"{f'{place} {hz:g} Hz (client-measured)':<40} {pct(c, 50):8.2f} {pct(c, 99):8.2f}")
         ok = d["sim_p99"] <= period and d["dropped"] == 0
         print(
-            f"  {hz:g} Hz: p99 {'within' if ok else 'NOT within'} one frame period ({period:.1f} ms) "
+            f"  {place} {hz:g} Hz: p99 {'within' if ok else 'NOT within'} one frame period ({period:.1f} ms) "
             f"with {d['dropped']} frames dropped"
         )
         for k, (p50, p99) in sorted(d["stages"].items()):
             print(f"  stage {k:<11} handle p50 {p50:6.2f} ms  p99 {p99:6.2f} ms")
-        summary[f"distributed_{hz:g}hz"] = {
+        summary[f"{place}_{hz:g}hz"] = {
             "p50": d["sim_p50"],
             "p99": d["sim_p99"],
             "frames": d["frames"],
             "dropped": d["dropped"],
         }
     print(f"{'in-process, same stages':<40} {pct(ip, 50):8.2f} {pct(ip, 99):8.2f}")
-    base = runs[rates[0]]
-    print(
-        f"ratio distributed ({rates[0]:g} Hz)/in-process p50: {base['sim_p50'] / pct(ip, 50):.2f}"
-    )
+    for (hz, place), d in runs.items():
+        print(f"ratio {place} ({hz:g} Hz) / in-process p50: {d['sim_p50'] / pct(ip, 50):.2f}")
     from bench.sim_fps import machine_line
 
     print(machine_line())

@@ -14,6 +14,8 @@ services:
     image: localhost/intentreact-runtime:0.1.0
   sim:
     image: localhost/intentreact-sim:0.1.0
+  colocated:
+    image: localhost/intentreact-controller:0.1.0
   viz:
     image: localhost/intentreact-viz:0.1.0
   camera:

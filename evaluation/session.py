@@ -31,6 +31,7 @@ class StackSession:
         router_port: int | None = None,
         secrets_dir: Path | None = None,
         compose: Path | None = None,
+        colocate: tuple[str, ...] = (),
     ) -> None:
         """`configs`: service name -> typed config; each becomes that service's environment.
         `restart`: supervise like `intentreact up` (a service that exits comes back with
@@ -38,7 +39,8 @@ class StackSession:
         key namespace (default IR_ROBOT_ID); `router_port`: join the router already on that
         loopback port (another robot's stack) instead of starting one. `secrets_dir`
         (`intentreact credentials`): every service authenticates and this session's own bus
-        is the operator. `compose`: the services of that file instead of the repository's."""
+        is the operator. `compose`: the services of that file instead of the repository's.
+        `colocate`: run these services in one process (Launcher)."""
         self.own_router = router_port is None
         self.port = free_port() if router_port is None else router_port
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
@@ -48,6 +50,7 @@ class StackSession:
         env: dict[str, str] = {"IR_ROBOT_ID": self.robot_id}
         self.secrets_dir = secrets_dir
         self.compose = compose
+        self.colocate = colocate
         if secrets_dir is not None:
             env["IR_SECRETS_DIR"] = str(secrets_dir)
         for cfg in configs.values():
@@ -71,6 +74,7 @@ class StackSession:
             log_path=self.log_path,
             with_router=self.own_router,
             **({"compose": self.compose} if self.compose else {}),
+            colocate=self.colocate,
         )
         self.launcher.start()
         if self.restart:

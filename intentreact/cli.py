@@ -94,6 +94,9 @@ def up(
     sim: bool = typer.Option(True, help="also start the simulator (compose profile 'sim')"),
     no_router: bool = typer.Option(False, help="connect to a router that is already running"),
     compose: Path = typer.Option(None, help="compose file (default: the repository's)"),
+    colocate: str = typer.Option(
+        "", help="comma list of services to run in one process (messages between them in memory)"
+    ),
 ) -> None:
     """Start the embedded router and every service of docker-compose.yml; a service that
     exits is restarted with backoff (1 s doubling to 30 s) while the others keep running;
@@ -105,6 +108,7 @@ def up(
         profiles=("sim",) if sim else (),
         with_router=not no_router,
         compose=compose or COMPOSE,
+        colocate=tuple(n.strip() for n in colocate.split(",") if n.strip()),
     )
     launcher.start()
     raise typer.Exit(launcher.wait())

@@ -202,8 +202,11 @@ class Bus:
     """One Zenoh session for one robot. Keep the returned handles: Zenoh undeclares
     subscribers and tokens when they are garbage-collected."""
 
-    def __init__(self, settings: BusSettings | None = None) -> None:
+    def __init__(self, settings: BusSettings | None = None, remote_only: bool = False) -> None:
+        """`remote_only`: publications go to other sessions only (a process that hands its
+        own messages over in memory must not hear them again from Zenoh)."""
         self.settings = settings or BusSettings()
+        self._destination = zenoh.Locality.REMOTE if remote_only else zenoh.Locality.ANY
         self.robot_id = self.settings.robot_id
         self.session = zenoh.open(zenoh_config(self.settings))
         self._publishers: dict[str, zenoh.Publisher] = {}
@@ -218,7 +221,9 @@ class Bus:
         pub = self._publishers.get(suffix)
         if pub is None:
             pub = self.session.declare_publisher(
-                self.key(suffix), congestion_control=zenoh.CongestionControl.BLOCK
+                self.key(suffix),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                allowed_destination=self._destination,
             )
             self._publishers[suffix] = pub
         msg.robot_id = self.robot_id

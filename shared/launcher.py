@@ -25,6 +25,7 @@ from shared import security
 REPO = Path(__file__).resolve().parent.parent
 COMPOSE = REPO / "docker-compose.yml"
 ROUTER_SERVICE = "router"
+COLOCATED = "colocated"  # the child that runs the co-located services
 
 
 @dataclass
@@ -106,10 +107,20 @@ class Launcher:
         with_router: bool = True,
         log_path: Path | None = None,
         compose: Path = COMPOSE,
+        colocate: tuple[str, ...] = (),
     ) -> None:
-        """`log_path`: write the interleaved logs there instead of to stdout."""
+        """`log_path`: write the interleaved logs there instead of to stdout. `colocate`:
+        run these services of the compose file in one process (`services.colocate`, child
+        `colocated`) with the union of their environments; the rest as usual."""
         self.endpoint = f"tcp/127.0.0.1:{port}"
         self.specs = compose_services(compose, profiles=profiles)
+        unknown = sorted(set(colocate) - {s.name for s in self.specs})
+        if unknown:
+            raise SystemExit(
+                f"--colocate {','.join(colocate)}: {unknown} not among the services of "
+                f"{compose} ({', '.join(s.name for s in self.specs)})"
+            )
+        self.colocate = tuple(colocate)
         self.extra_env = env or {}
         # IR_SECRETS_DIR (from `intentreact credentials`): every child authenticates as its
         # own name and the embedded router refuses anyone who does not (shared.security)
@@ -173,12 +184,25 @@ class Launcher:
             router = Supervised("router", [sys.executable, "-m", "shared.router"], router_env)
             self.children.append(router)
             self._run(router)
+        together: dict[str, str] = {}
         for s in self.specs:
+            if s.name in self.colocate:
+                together.update(s.env)
+                continue
             argv = (
                 [sys.executable, *s.command[1:]] if s.command[0].startswith("python") else s.command
             )
             env = {**s.env, **self.identity(s.name), **common, **self.extra_env}
             child = Supervised(s.name, argv, env)
+            self.children.append(child)
+            self._run(child)
+        if self.colocate:
+            # one session, one identity: safety's when it is among them (only it may publish
+            # the base's command), else the first's
+            who = "safety" if "safety" in self.colocate else self.colocate[0]
+            argv = [sys.executable, "-m", "services.colocate", *self.colocate]
+            env = {**together, **self.identity(who), **common, **self.extra_env}
+            child = Supervised(COLOCATED, argv, env)
             self.children.append(child)
             self._run(child)
 

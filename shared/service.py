@@ -232,19 +232,21 @@ class Inbox:
 
 
 def events(
-    inbox: Inbox, stop: threading.Event, tick_hz: float | None, stats_period_s: float
+    inbox: Inbox, stop: threading.Event, ticks: dict[str, float], stats_period_s: float
 ) -> Iterator[Event]:
-    """The service's event stream: inputs, ticks, stats deadlines; ends when `stop` is set."""
+    """The process's event stream: inputs, each service's ticks (`ticks`: service -> Hz),
+    stats deadlines; ends when `stop` is set."""
     now = time.monotonic()
-    next_tick = now + (1.0 / tick_hz if tick_hz else float("inf"))
+    next_tick = {name: now + 1.0 / hz for name, hz in ticks.items()}
     next_stats = now + stats_period_s
     while not stop.is_set():
-        timeout = max(0.0, min(next_tick, next_stats) - time.monotonic())
-        yield from inbox.take(min(timeout, 0.25))
+        due = min([next_stats, *next_tick.values()])
+        yield from inbox.take(min(max(0.0, due - time.monotonic()), 0.25))
         now = time.monotonic()
-        if now >= next_tick:
-            next_tick = max(next_tick + 1.0 / tick_hz, now)
-            yield Event("tick")
+        for name, at in next_tick.items():
+            if now >= at:
+                next_tick[name] = max(at + 1.0 / ticks[name], now)
+                yield Event("tick", name)
         if now >= next_stats:
             next_stats = now + stats_period_s
             yield Event("stats")
@@ -262,13 +264,73 @@ def run_service(
     name: str, cfg: ServiceConfig, logic: Logic, stop: threading.Event | None = None
 ) -> None:
     """Run `logic` on the bus until SIGINT/SIGTERM (or `stop`), then close the session."""
-    setup_logging(cfg.log_level)
-    log = logging.getLogger(f"intentreact.{name}")
+    run_services({name: (cfg, logic)}, stop)
+
+
+class _Local:
+    """The co-located services of one process: which of them read each key, and the
+    in-memory hand-over of what one publishes to the others that read it."""
+
+    def __init__(self, cores: dict[str, ServiceCore]) -> None:
+        self.cores = cores
+        self.readers: dict[str, list[ServiceCore]] = {}
+        for core in cores.values():
+            for key in core.logic.inputs:
+                self.readers.setdefault(key, []).append(core)
+
+    def policy(self, key: str) -> str:
+        """fifo if any reader queues the key (nothing it needs may be superseded)."""
+        pols = {c.logic.inputs[key][1] for c in self.readers[key]}
+        return "fifo" if "fifo" in pols else "latest"
+
+    def on_payload(self, key: str, payload: bytes, now: float) -> list[tuple[ServiceCore, Out]]:
+        """Decode once for every reader of `key`; a bad payload is rejected by each."""
+        readers = self.readers.get(key, [])
+        if not readers:
+            return []
+        try:
+            msg = codec.decode(payload, readers[0].logic.inputs[key][0])
+        except codec.CodecError as e:
+            for core in readers:
+                core.counters.received += 1
+                core.reject(key, e.kind, e.detail)
+            return []
+        return self.on_message(key, msg, now)
+
+    def on_message(self, key: str, msg: Message, now: float) -> list[tuple[ServiceCore, Out]]:
+        out = []
+        for core in self.readers.get(key, []):
+            core.counters.received += 1
+            out.append((core, core.on_message(key, msg, now, core.logic.inputs[key][1])))
+        return out
+
+
+def run_services(
+    services: dict[str, tuple[ServiceConfig, Logic]], stop: threading.Event | None = None
+) -> None:
+    """Run one or more services in this process on one Zenoh session until SIGINT/SIGTERM
+    (or `stop`). Each keeps its own liveliness token, stats and counters. What one publishes
+    goes out on Zenoh to the rest of the stack and, when another service here reads that
+    key, is handed to it in memory (no encode, no decode): co-location trades process
+    isolation for the hops. Zenoh does not echo this process's publications back to it."""
+    if not services:
+        raise ValueError("run_services needs at least one service")
+    names = list(services)
+    first = services[names[0]][0]
+    for n, (cfg, _logic) in services.items():
+        if cfg.bus != first.bus or cfg.clock_offset_s != first.clock_offset_s:
+            raise ValueError(
+                f"co-located services share one session and clock: {n}'s bus settings or "
+                f"clock offset differ from {names[0]}'s"
+            )
+    setup_logging(first.log_level)
+    label = "+".join(names)
+    log = logging.getLogger(f"intentreact.{label}")
     stop = stop or threading.Event()
     inbox = Inbox()
 
     def on_signal(signum: int, _frame: Any) -> None:
-        log.info("service=%s signal=%s stopping", name, signal.Signals(signum).name)
+        log.info("service=%s signal=%s stopping", label, signal.Signals(signum).name)
         stop.set()
         inbox.wake()
 
@@ -276,15 +338,30 @@ def run_service(
         signal.signal(signal.SIGINT, on_signal)
         signal.signal(signal.SIGTERM, on_signal)
 
-    clock.set_offset(cfg.clock_offset_s)
-    core = ServiceCore(name, cfg, logic)
-    bus = Bus(cfg.bus)
+    clock.set_offset(first.clock_offset_s)
+    cores = {n: ServiceCore(n, cfg, logic) for n, (cfg, logic) in services.items()}
+    local = _Local(cores)
+    bus = Bus(first.bus, remote_only=len(services) > 1)
     handles: list[Any] = []
+
+    def deliver(produced: list[tuple[ServiceCore, Out]], now: float) -> None:
+        """Publish everything produced, then hand it to local readers, breadth first."""
+        queue = deque(produced)
+        while queue:
+            core, out = queue.popleft()
+            for key, msg in out:
+                bus.publish(key, msg)
+                core.counters.published += 1
+                queue.extend(local.on_message(key, msg, now))
+
     try:
-        handles.append(bus.token(keys.health(name)))
-        for key, (_cls, policy) in logic.inputs.items():
-            handles.append(bus.subscribe(key, lambda k, p, pol=policy: inbox.put(k, p, pol)))
-        for service in logic.watch:
+        for n in names:
+            handles.append(bus.token(keys.health(n)))
+        for key in local.readers:
+            pol = local.policy(key)
+            handles.append(bus.subscribe(key, lambda k, p, pol=pol: inbox.put(k, p, pol)))
+        watched = sorted({w for c in cores.values() for w in c.logic.watch})
+        for service in watched:
             handles.append(
                 bus.watch(
                     keys.health(service),
@@ -293,35 +370,37 @@ def run_service(
                     ),
                 )
             )
-        log.info("service=%s robot=%s up inputs=%s", name, cfg.bus.robot_id, sorted(logic.inputs))
-        tick_hz = logic.tick_hz
-        for ev in events(inbox, stop, tick_hz, cfg.stats_period_s):
+        log.info(
+            "service=%s robot=%s up inputs=%s", label, first.bus.robot_id, sorted(local.readers)
+        )
+        ticks = {n: c.logic.tick_hz for n, c in cores.items() if c.logic.tick_hz}
+        for ev in events(inbox, stop, ticks, first.stats_period_s):
             now = clock.now()
             if ev.kind == "input":
-                out = core.on_payload(ev.key, ev.payload, now)
+                deliver(local.on_payload(ev.key, ev.payload, now), now)
             elif ev.kind == "tick":
-                out = core.on_tick(now)
+                core = cores[ev.key]
+                deliver([(core, core.on_tick(now))], now)
             elif ev.kind == "health":
-                out = core.on_health(ev.key, ev.alive, now)
+                readers = [c for c in cores.values() if ev.key in c.logic.watch]
+                deliver([(c, c.on_health(ev.key, ev.alive, now)) for c in readers], now)
             elif ev.kind == "stats":
-                out = [(keys.stats(name), core.stats(now))]
+                for n, core in cores.items():
+                    bus.publish(keys.stats(n), core.stats(now))
             else:
                 break
-            for key, msg in out:
-                bus.publish(key, msg)
-                core.counters.published += ev.kind != "stats"
-
     finally:
         for h in handles:
             h.undeclare()
         bus.close()
-        log.info(
-            "service=%s stopped received=%d published=%d rejected=%s",
-            name,
-            core.counters.received,
-            core.counters.published,
-            core.counters.rejected,
-        )
+        for n, core in cores.items():
+            log.info(
+                "service=%s stopped received=%d published=%d rejected=%s",
+                n,
+                core.counters.received,
+                core.counters.published,
+                core.counters.rejected,
+            )
 
 
 def config_env(cfg: ServiceConfig) -> dict[str, str]:
