@@ -107,3 +107,51 @@ def map_show(
     except MapError as e:
         raise SystemExit(str(e)) from e
     typer.echo(f"wrote {draw_map(topo, output, with_scene=scene)}")
+
+
+def map_build(
+    traversal: Path = typer.Argument(..., help="teach traversal .npz (shared/traversal.py)"),
+    output: Path = typer.Option(..., "-o", "--output", help="map file to write"),
+    min_mask_pixels: int = typer.Option(20, help="drop instances smaller than this"),
+    perception: str = typer.Option(
+        "gt",
+        help="gt: the traversal's instance ids; estimated: segmenter masks + RootSIFT association",
+    ),
+    model: Path = typer.Option(
+        Path("weights/seg/segmenter.onnx"), help="segmenter (--perception estimated)"
+    ),
+) -> None:
+    """Build the object topological map of a teach run."""
+    import time
+
+    from services.planner.builder import build_map
+    from shared.mapfile import save_map
+    from shared.topomap import MapError
+    from shared.traversal import TraversalError, load_traversal
+
+    if perception not in ("gt", "estimated"):
+        raise typer.BadParameter(f"--perception {perception!r}: gt or estimated")
+    try:
+        tr = load_traversal(traversal)
+        t0 = time.perf_counter()
+        if perception == "gt":
+            topo = build_map(tr, min_mask_pixels=min_mask_pixels, source=str(traversal))
+        else:
+            from evaluation.estimated_map import build_estimated_map
+            from services.perception.estimated.segmentation import Segmenter
+
+            try:
+                segmenter = Segmenter(model)
+            except FileNotFoundError as e:
+                raise SystemExit(str(e)) from e
+            topo, _assoc = build_estimated_map(tr, segmenter, source=str(traversal))
+        dt = time.perf_counter() - t0
+    except (TraversalError, MapError) as e:
+        raise SystemExit(str(e)) from e
+    save_map(topo, output)
+    zero = int((topo.edge_weight == 0).sum())
+    typer.echo(
+        f"map {output} ({perception}): {topo.num_nodes} nodes, {topo.edge_src.size - zero} "
+        f"intra-image + {zero} same-object edges, {topo.num_images} images, "
+        f"built in {dt * 1e3:.0f} ms ({dt * 1e3 / max(topo.num_images, 1):.2f} ms/frame)"
+    )

@@ -39,6 +39,7 @@ COMMANDS: list[tuple[str, str, str]] = [
 
 # (subcommand, command, module, function): a command of one area added to another's group.
 GROUP_COMMANDS: list[tuple[str, str, str, str]] = [
+    ("map", "build", "evaluation.cli", "map_build"),  # both perception settings
     ("map", "show", "evaluation.cli", "map_show"),  # draws over the simulator's scene
 ]
 

@@ -1,5 +1,6 @@
-"""CLI of the planner area: `map_app` (map build), `intent_app` (intent use / set / say) and
-`goal_app` (goal set), mounted by intentreact/cli.py."""
+"""CLI of the planner area: `map_app` (the map group; `map build` and `map show` join it from
+evaluation.cli, which sees both perception settings), `intent_app` (intent use / set / say)
+and `goal_app` (goal set), mounted by intentreact/cli.py."""
 
 from __future__ import annotations
 
@@ -27,41 +28,13 @@ def _goal_group() -> None:
 
 @map_app.callback()
 def _map_group() -> None:
-    """Object topological maps (a group even while `build` is its only command here)."""
+    """Object topological maps (its commands live in evaluation.cli)."""
 
 
 app = map_app  # the conventional name (docs/architecture.md); intent_app is the second one
 
 ConnectOpt = typer.Option("tcp/127.0.0.1:7447", help="router endpoint")
 RobotOpt = typer.Option("robot0", help="robot id (key prefix)")
-
-
-@map_app.command("build")
-def map_build(
-    traversal: Path = typer.Argument(..., help="teach traversal .npz (shared/traversal.py)"),
-    output: Path = typer.Option(..., "-o", "--output", help="map file to write"),
-    min_mask_pixels: int = typer.Option(20, help="drop instances smaller than this"),
-) -> None:
-    """Build the object topological map of a teach run (GT association)."""
-    from services.planner.builder import build_map
-    from shared.mapfile import save_map
-    from shared.topomap import MapError
-    from shared.traversal import TraversalError, load_traversal
-
-    try:
-        tr = load_traversal(traversal)
-        t0 = time.perf_counter()
-        topo = build_map(tr, min_mask_pixels=min_mask_pixels, source=str(traversal))
-        dt = time.perf_counter() - t0
-    except (TraversalError, MapError) as e:
-        raise SystemExit(str(e)) from e
-    save_map(topo, output)
-    zero = int((topo.edge_weight == 0).sum())
-    typer.echo(
-        f"map {output}: {topo.num_nodes} nodes, {topo.edge_src.size - zero} intra-image + {zero} same-object edges, "
-        f"{topo.num_images} images, {len(set(topo.node_instance.tolist()))} objects, "
-        f"built in {dt * 1e3:.0f} ms ({dt * 1e3 / max(topo.num_images, 1):.2f} ms/frame)"
-    )
 
 
 def _bus(connect: str, robot_id: str):

@@ -93,9 +93,11 @@ class PostProcess:
     """Logits -> instances. Thresholds are on probabilities; sizes in network pixels."""
 
     fg_threshold: float = 0.5
-    boundary_threshold: float = 0.5
-    # on perfect maps 2 px finds as many validation masks as 1 and loses fewer to fragments
-    min_seed_pixels: int = 2
+    # chosen with the shipped model on validation scenes 900-909 (bench/segmentation.py
+    # --boundary ... --min-seed ...): a low boundary threshold splits touching objects the
+    # network's soft boundaries would merge, a 6 px seed drops the fragments that makes
+    boundary_threshold: float = 0.2
+    min_seed_pixels: int = 6
     # growth steps of one pixel: the boundary band is 1-3 px wide, so seeds meet long before
     max_grow_steps: int = 16
 

@@ -1,0 +1,141 @@
+"""The map of a teach run with estimated perception (`intentreact map build --perception
+estimated`): the segmenter's masks are the nodes, and
+masks of two images are one object when RootSIFT matches, verified by a USAC essential matrix,
+land in both (ObjectReact's matcher: a mask pair's score is the number of verified matches
+inside both masks). Each image is matched against the next `window`; associated masks become
+zero-weight edges. Nothing reads the simulator's instance ids except the association report,
+which scores the edges against them."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from services.perception.estimated.association import (
+    AssociationScores,
+    MaskAssociation,
+    associate_masks,
+    association_scores,
+    pair_scores,
+)
+from services.perception.estimated.features import (
+    Features,
+    extract_rootsift,
+    matched_points,
+    verified_matches,
+)
+from services.planner.builder import ImageNodes, build_map
+from shared.topomap import TopoMap
+
+WINDOW = 3  # each teach image against the next three
+MIN_SCORE = 3  # verified matches inside both masks (chosen on validation scenes)
+MIN_INLIERS = 15  # an image pair with fewer verified matches associates nothing
+
+
+def mutual_associations(
+    masks_a: np.ndarray, masks_b: np.ndarray, pts_a: np.ndarray, pts_b: np.ndarray, min_score: int
+) -> list[MaskAssociation]:
+    """Mask pairs that are each other's best (score >= min_score): a merged or split mask
+    that only half agrees with its partner is left out rather than joined to the wrong
+    object."""
+    la, lb, scores = pair_scores(masks_a, masks_b, pts_a, pts_b)
+    if la.size == 0 or lb.size == 0:
+        return []
+    best_b = scores.argmax(axis=1)
+    best_a = scores.argmax(axis=0)
+    return [
+        MaskAssociation(int(la[i]), int(lb[j]), int(scores[i, j]))
+        for i, j in enumerate(best_b.tolist())
+        if best_a[j] == i and scores[i, j] >= max(min_score, 1)
+    ]
+
+
+@dataclass
+class FeatureAssociation:
+    """The builder's Association from verified feature matches between nearby images."""
+
+    labels: np.ndarray  # (T, H, W) int32 estimated masks, 0 = none
+    features: list[Features]
+    intrinsics: tuple[float, float, float, float]
+    window: int = WINDOW
+    min_score: int = MIN_SCORE
+    min_inliers: int = MIN_INLIERS
+    mutual: bool = True  # keep only mask pairs that are each other's best
+    # (image a, image b) -> (points in a, points in b) of the verified matches
+    matches: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+    def verified(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        if (a, b) not in self.matches:
+            pairs, check = verified_matches(self.features[a], self.features[b], self.intrinsics)
+            good = pairs[check.inliers] if len(pairs) else pairs
+            if len(good) < self.min_inliers:
+                good = good[:0]
+            self.matches[(a, b)] = matched_points(self.features[a], self.features[b], good)
+        return self.matches[(a, b)]
+
+    def associate(self, a: int, b: int, pa: np.ndarray, pb: np.ndarray) -> list[MaskAssociation]:
+        pick = mutual_associations if self.mutual else associate_masks
+        return pick(self.labels[a], self.labels[b], pa, pb, self.min_score)
+
+    def image_pairs(self, n: int) -> list[tuple[int, int]]:
+        return [(a, b) for a in range(n) for b in range(a + 1, min(n, a + 1 + self.window))]
+
+    def __call__(self, images: Sequence[ImageNodes]) -> list[tuple[int, int]]:
+        by_image = {im.image: im for im in images}
+        out: list[tuple[int, int]] = []
+        for a, b in self.image_pairs(len(self.labels)):
+            if a not in by_image or b not in by_image:
+                continue
+            pa, pb = self.verified(a, b)
+            if not len(pa):
+                continue
+            node_a = dict(
+                zip(by_image[a].instance_ids.tolist(), by_image[a].node_ids.tolist(), strict=True)
+            )
+            node_b = dict(
+                zip(by_image[b].instance_ids.tolist(), by_image[b].node_ids.tolist(), strict=True)
+            )
+            for m in self.associate(a, b, pa, pb):
+                if m.label_a in node_a and m.label_b in node_b:
+                    out.append((node_a[m.label_a], node_b[m.label_b]))
+        return out
+
+    def scores(self, gt: np.ndarray, ignore_ids: Sequence[int] = ()) -> AssociationScores:
+        """Edge precision / recall of every image pair against GT instance images (T, H, W)."""
+        edges = correct = true = 0
+        for a, b in self.image_pairs(len(self.labels)):
+            pa, pb = self.verified(a, b)
+            assoc = self.associate(a, b, pa, pb) if len(pa) else []
+            s = association_scores(assoc, self.labels[a], gt[a], self.labels[b], gt[b], ignore_ids)
+            edges, correct, true = edges + s.num_edges, correct + s.num_correct, true + s.num_true
+        return AssociationScores(edges, correct, true)
+
+
+def segment_traversal(trav, segmenter) -> np.ndarray:
+    """(T, H, W) int32 estimated masks of every teach image."""
+    intr = tuple(float(k) for k in np.asarray(trav.intrinsics).ravel())
+    return np.stack(
+        [
+            segmenter(trav.rgb[t], trav.depth[t], trav.camera_height, intr)
+            for t in range(len(trav.poses))
+        ]
+    ).astype(np.int32)
+
+
+def estimated_association(trav, labels: np.ndarray, **kw) -> FeatureAssociation:
+    intr = tuple(float(k) for k in np.asarray(trav.intrinsics).ravel())
+    feats = [extract_rootsift(trav.rgb[t]) for t in range(len(trav.poses))]
+    return FeatureAssociation(labels, feats, intr, **kw)
+
+
+def build_estimated_map(
+    trav, segmenter, source: str = "", **kw
+) -> tuple[TopoMap, FeatureAssociation]:
+    """The teach run's map from the segmenter's masks and feature association (no truth ids;
+    no structure to cull: the segmenter leaves floor and ceiling as background)."""
+    labels = segment_traversal(trav, segmenter)
+    assoc = estimated_association(trav, labels, **kw)
+    topo = build_map(replace(trav, instances=labels), assoc, structure_ids=(), source=source)
+    return topo, assoc

@@ -1,0 +1,36 @@
+"""The shipped segmenter on validation frames (both camera heights) of two scenes: recall and
+precision at IoU 0.5 just under what bench/segmentation.py measured there (1.3 m: 0.55 /
+0.68, 0.4 m: 0.43 / 0.52), so a worse model or post-processing fails here."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from services.perception.estimated.segmentation import Segmenter
+from services.perception.estimated.segmentation_metrics import object_scores, pool_scores
+from shared.launcher import REPO
+
+MODEL = REPO / "weights" / "seg" / "segmenter.onnx"
+FLOOR = {1.3: (0.50, 0.62), 0.4: (0.38, 0.46)}  # (recall, precision) at IoU 0.5
+
+
+@pytest.mark.timeout(300)
+def test_shipped_segmenter_on_validation_frames():
+    from training.segmentation import RECORD_FILE, SegConfig, scene_observations
+
+    fields = json.loads((MODEL.parent / RECORD_FILE).read_text())["config"]
+    cfg = SegConfig(**{**fields, "widths": tuple(fields["widths"])})
+    seg = Segmenter(MODEL)
+    scores: dict[float, list] = {}
+    for seed in (900, 901):
+        frames, structure = scene_observations(seed, cfg)
+        for o in frames:
+            pred = seg(o.rgb, o.depth, o.camera_height, o.intrinsics)
+            scores.setdefault(round(o.camera_height, 1), []).append(
+                object_scores(pred, o.instances, structure)
+            )
+    for height, (recall, precision) in FLOOR.items():
+        s = pool_scores(scores[height])
+        assert s.recall >= recall and s.precision >= precision, (height, s)
