@@ -33,7 +33,7 @@ from services.sim.geodesic import Geodesic  # noqa: E402
 from services.sim.scene import generate_scene  # noqa: E402
 from services.sim.traversal import render_traversal  # noqa: E402
 from services.sim.world import Simulator  # noqa: E402
-from shared.conventions import training_seeds  # noqa: E402
+from shared.conventions import parse_seeds  # noqa: E402
 
 
 def main() -> None:
@@ -50,7 +50,7 @@ def main() -> None:
     totals = {k: AssociationScores(0, 0, 0) for k in thresholds}
     pairs = images = 0
     t0 = time.perf_counter()
-    seeds = training_seeds(a.seeds)
+    seeds = parse_seeds(a.seeds)
     for seed in seeds:
         scene = generate_scene(seed, 2)
         sim = Simulator(scene)

@@ -31,7 +31,7 @@ from services.perception.estimated.segmentation_metrics import (  # noqa: E402
     object_scores,
     pool_scores,
 )
-from shared.conventions import training_seeds  # noqa: E402
+from shared.conventions import parse_seeds  # noqa: E402
 from training.segmentation import RECORD_FILE, SegConfig, scene_observations  # noqa: E402
 
 
@@ -49,7 +49,7 @@ def main() -> None:
         raise SystemExit(f"no training record {record_path} beside the model")
     fields = json.loads(record_path.read_text())["config"]
     cfg = SegConfig(**{**fields, "widths": tuple(fields["widths"])})
-    seeds = training_seeds(args.seeds or cfg.val_seeds)
+    seeds = parse_seeds(args.seeds or cfg.val_seeds)
     base = PostProcess()
 
     def grid(text: str, default, kind):

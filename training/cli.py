@@ -201,3 +201,20 @@ def seg_cmd(
     record = run(cfg)
     typer.echo(json.dumps(record["val_metrics"], indent=1))
     typer.echo(f"record: {Path(cfg.out_dir) / RECORD_FILE}")
+
+
+@train_app.command("vlad")
+def vlad_cmd(
+    seeds: str = typer.Option("0-39", help="version-2 training scenes (< 100000)"),
+    k: int = typer.Option(64, help="visual words"),
+    out: str = typer.Option("weights/vlad", "-o", "--out", help="where the vocabulary goes"),
+) -> None:
+    """The VLAD place-recognition vocabulary: k-means over RootSIFT of training teach runs."""
+    from training.vlad import RECORD_FILE, run
+
+    try:
+        meta = run(seeds, k, out)
+    except ValueError as e:
+        raise typer.BadParameter(str(e)) from e
+    typer.echo(json.dumps(meta, indent=1))
+    typer.echo(f"record: {Path(out) / RECORD_FILE}")
