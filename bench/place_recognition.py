@@ -1,16 +1,17 @@
-"""Place recognition on teach runs: recall@1 of GT-PR (the nearest map image by 2-D position,
+"""Place recognition and yaw on teach runs: recall@1 of GT-PR (the nearest map image by 2-D position,
 as the GT localiser) and VLAD-PR (the shipped vocabulary, cosine top 5 re-ranked by verified
 inliers) for robot-height query frames along the route, forward and reversed (the Reverse
 task's view), each query moved up to 0.5 m off the route and turned up to 30 deg (seeded), as
 a robot that does not retrace the teach run exactly. A prediction is right when its map image lies within 2 m of the query and
 shares at least one object with it (>= 20 px of the same non-structure instance in both).
 
-    .venv/bin/python bench/place_recognition.py [--seeds 100000-100009] [--vocabulary weights/vlad/vocabulary.npz]
+    .venv/bin/python bench/place_recognition.py [--seeds 100000-100009] [--plot results/perception/yaw.png]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -22,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from services.perception.estimated.features import extract_rootsift  # noqa: E402
 from services.perception.estimated.vlad import PlaceIndex, load_vocabulary  # noqa: E402
+from services.perception.estimated.yaw import wrap_angle, yaw_between  # noqa: E402
 from services.sim.episodes import make_episodes  # noqa: E402
 from services.sim.geodesic import Geodesic  # noqa: E402
 from services.sim.scene import generate_scene  # noqa: E402
@@ -41,11 +43,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", default="100000-100009")
     ap.add_argument("--vocabulary", type=Path, default=Path("weights/vlad/vocabulary.npz"))
+    ap.add_argument("--plot", type=Path, default=None, help="PNG of the yaw errors")
     a = ap.parse_args()
     cv2.setNumThreads(1)
     vocab = load_vocabulary(a.vocabulary)
     hits = {(m, d): [] for m in ("GT-PR", "VLAD-PR") for d in ("forward", "reverse")}
     query_ms: list[float] = []
+    yaw_err: dict[str, list[float]] = {"forward": [], "reverse": []}
+    yaw_tried = {"forward": 0, "reverse": 0}
     seeds = parse_seeds(a.seeds)
     for seed in seeds:
         scene = generate_scene(seed, 2)
@@ -77,8 +82,9 @@ def main() -> None:
             sim.close()
         intr = tuple(float(k) for k in teach.intrinsics)
         index = PlaceIndex(vocab, intr)
-        for im in teach.rgb:
-            index.add(extract_rootsift(im))
+        map_features = [extract_rootsift(im) for im in teach.rgb]
+        for f in map_features:
+            index.add(f)
         map_xy = teach.poses[:, :2]
         map_objects = [objects(i, structure) for i in teach.instances]
         for direction, (rgb, inst, poses) in queries.items():
@@ -88,7 +94,13 @@ def main() -> None:
 
                 gt = int(np.argmin(np.hypot(*(map_xy - xy).T)))
                 t0 = time.perf_counter()
-                best = index.query(extract_rootsift(rgb[t])).best
+                qf = extract_rootsift(rgb[t])
+                best = index.query(qf).best
+                est = yaw_between(map_features[best], qf, intr)
+                yaw_tried[direction] += 1
+                if est.accepted:
+                    true = wrap_angle(poses[t, 2] - teach.poses[best, 2])
+                    yaw_err[direction].append(math.degrees(abs(wrap_angle(est.yaw - true))))
                 query_ms.append((time.perf_counter() - t0) * 1e3)
                 for name, m in (("GT-PR", gt), ("VLAD-PR", best)):
                     near = np.hypot(*(map_xy[m] - xy)) <= RADIUS_M
@@ -98,6 +110,39 @@ def main() -> None:
     for m in ("GT-PR", "VLAD-PR"):
         f, r = hits[(m, "forward")], hits[(m, "reverse")]
         print(f"{m:9} | {np.mean(f):16.3f} | {np.mean(r):16.3f} | {len(f)} + {len(r)}")
+    print(
+        "yaw (VLAD-PR image + essential matrix) | accepted | error p50 | p90 | <= 2 deg | <= 5 deg"
+    )
+    for d in ("forward", "reverse"):
+        e = np.array(yaw_err[d])
+        acc = len(e) / max(yaw_tried[d], 1)
+        if len(e):
+            print(
+                f"{d:37} | {acc:8.3f} | {np.percentile(e, 50):9.2f} | {np.percentile(e, 90):4.1f} | "
+                f"{np.mean(e <= 2):8.3f} | {np.mean(e <= 5):8.3f}"
+            )
+        else:
+            print(f"{d:37} | {acc:8.3f} | (none accepted)")
+    if a.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        bins = np.linspace(0, 20, 41)
+        for d in ("forward", "reverse"):
+            e = np.clip(yaw_err[d], 0, 20)
+            acc = len(e) / max(yaw_tried[d], 1)
+            ax.hist(e, bins, alpha=0.6, label=f"{d} (accepted {100 * acc:.0f} %)")
+        ax.set_xlabel("|yaw error| (deg, clipped at 20)")
+        ax.set_ylabel("queries")
+        ax.set_title("Essential-matrix yaw on evaluation scenes")
+        ax.legend()
+        a.plot.parent.mkdir(parents=True, exist_ok=True)
+        fig.tight_layout()
+        fig.savefig(a.plot)
+        print(f"wrote {a.plot}")
     ms = np.array(query_ms)
     print(
         f"VLAD-PR query (RootSIFT + encode + search + 5 verifications), one thread: "
