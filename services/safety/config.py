@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field, model_validator
 from pydantic_settings import SettingsConfigDict
 
@@ -28,6 +30,9 @@ class SafetyConfig(ServiceConfig):
     inflation_margin: float = Field(0.05, ge=0)  # extra clearance kept from obstacles
     blind_radius: float = Field(0.35, ge=0)  # unseen cells this close count as free
     memory_s: float = Field(2.0, ge=0)  # how long seen obstacles are remembered
+    # where the memory's poses come from: the frame's pose (the simulator's truth) or
+    # odometry integrated from the commands sent (estimated perception: frames carry no pose)
+    pose_source: Literal["frame", "odometry"] = "frame"
     # refinement
     refine: bool = True  # False: execute the raw waypoint (the paper's no-BEV ablation)
     waypoint_index: int = -1  # which of the controller's waypoints is executed

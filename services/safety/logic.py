@@ -16,7 +16,7 @@ import numpy as np
 from services.safety.arc_check import limit_speed
 from services.safety.config import SafetyConfig
 from services.safety.control_law import Limits, control_law
-from services.safety.memory import ObstacleMemory
+from services.safety.memory import ObstacleMemory, Odometry
 from services.safety.refine import RefineParams, refine_waypoint
 from shared import keys
 from shared.bev import Bev, BevBuilder, BevParams, GridSpec
@@ -65,6 +65,7 @@ class SafetyLogic(Logic):
         )
         self.limits = Limits(cfg.k_v, cfg.k_w, cfg.v_max, cfg.w_max, cfg.smoothing)
         self.memory = ObstacleMemory(cfg.memory_s)
+        self.odometry = Odometry() if cfg.pose_source == "odometry" else None
         self.bev: Bev | None = None
         self._frame_at: float | None = None
         self._waypoints: Waypoints | None = None
@@ -87,9 +88,12 @@ class SafetyLogic(Logic):
     def handle(self, key: str, msg: Message, now: float) -> Out:
         if key == keys.FRAME:
             assert isinstance(msg, CameraFrame)
-            remembered = self.memory.recall(msg.pose, msg.stamp)
+            pose = msg.pose
+            if self.odometry is not None:  # what was commanded since the last frame
+                pose = self.odometry.advance(msg.stamp, *self._previous)
+            remembered = self.memory.recall(pose, msg.stamp)
             self.bev = self.builder.build(msg.depth, msg.intrinsics, msg.camera_height, remembered)
-            self.memory.add(self.bev.obstacle_xy, msg.pose, msg.stamp)
+            self.memory.add(self.bev.obstacle_xy, pose, msg.stamp)
             self._frame_at = now
             self._frame_seq = msg.seq
             # A camera without depth sends zeros: nothing seen means no free space, not the

@@ -1,6 +1,7 @@
-"""Short memory of obstacles, registered in the world with the frame pose, so that what
-slid under the camera's lowest ray (the blind zone in front of the bumper) or out of the
-field of view while turning still blocks the robot for `horizon_s` seconds."""
+"""Short memory of obstacles, registered in the world with the frame pose (or, when frames
+carry no pose, with odometry integrated from the commands sent), so that what slid under the
+camera's lowest ray (the blind zone in front of the bumper) or out of the field of view while
+turning still blocks the robot for `horizon_s` seconds."""
 
 from __future__ import annotations
 
@@ -39,3 +40,29 @@ class ObstacleMemory:
             self._frames.clear()  # time went backwards (sim reset): old geometry is void
         if self.horizon_s > 0 and len(obstacle_xy):
             self._frames.append((stamp, points_robot_to_world(obstacle_xy, pose)))
+
+
+class Odometry:
+    """The robot's pose in an odometry frame, integrated from the (v, w) commanded between
+    frame stamps (the unicycle's exact arc). A stamp earlier than the last one (a reset)
+    starts a new frame at the origin. Only its drift over the memory's horizon matters."""
+
+    def __init__(self) -> None:
+        self.pose = (0.0, 0.0, 0.0)
+        self._stamp: float | None = None
+
+    def advance(self, stamp: float, v: float, w: float) -> tuple[float, float, float]:
+        if self._stamp is None or stamp < self._stamp:
+            self.pose, self._stamp = (0.0, 0.0, 0.0), stamp
+            return self.pose
+        dt = stamp - self._stamp
+        x, y, th = self.pose
+        if abs(w) < 1e-9:
+            x, y = x + v * dt * np.cos(th), y + v * dt * np.sin(th)
+        else:
+            th2 = th + w * dt
+            x += v / w * (np.sin(th2) - np.sin(th))
+            y -= v / w * (np.cos(th2) - np.cos(th))
+            th = th2
+        self.pose, self._stamp = (float(x), float(y), float(th)), stamp
+        return self.pose
