@@ -30,7 +30,11 @@ def bench(
     allow_train_seeds: bool = typer.Option(False, help="allow seeds < 100000 (training scenes)"),
     distributed: bool = typer.Option(False, help="through the real services over Zenoh (slow)"),
     scene_version: int = typer.Option(
-        1, min=1, max=2, help="scene generator: 1 (the committed results) or 2 (HM3D-like)"
+        2,
+        min=1,
+        max=2,
+        help="scene generator: 2 (HM3D-like, the paper's regime) or 1 (the first generator's "
+        "committed results)",
     ),
     localize: str = typer.Option(
         "", help="GT localiser position|pose|shared (default: pose on version 1, else position)"
