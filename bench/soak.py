@@ -275,6 +275,11 @@ class Soak:
             "stack_failures": len(stack_failures),
             "services": services,
             "episode_results": episodes,
+            # per process: [age s, RSS kB] every 2 s, to tell warm-up from growth
+            "memory_samples": {
+                f"{svc}/{pid}": [[round(a, 1), kb] for a, kb in v]
+                for (svc, pid), v in self.memory.items()
+            },
         }
 
 

@@ -54,8 +54,9 @@ have() { podman image exists "$1"; }
 mirror() {
   # the Debian mirror apt already uses (one-line or deb822 sources)
   [ -n "${IR_DEBIAN_MIRROR:-}" ] && { echo "$IR_DEBIAN_MIRROR"; return; }
-  cat /etc/apt/sources.list /etc/apt/sources.list.d/*.list /etc/apt/sources.list.d/*.sources 2>/dev/null |
-    grep -E '^(deb |URIs:)' | grep -oE '(https?|file)://[^ ]+' | grep -E '/debian/?$' | head -1
+  # (a machine may lack any of these files: a missing one must not end the script under pipefail)
+  { cat /etc/apt/sources.list /etc/apt/sources.list.d/*.list /etc/apt/sources.list.d/*.sources 2>/dev/null || true; } |
+    grep -E '^(deb |URIs:)' | grep -oE '(https?|file)://[^ ]+' | grep -E '/debian/?$' | head -1 || true
 }
 
 debian_image() {

@@ -34,7 +34,7 @@ ROUTER = "tcp/127.0.0.1:7447"
 
 def _why_not() -> str | None:
     if os.environ.get("IR_CONTAINER_TEST") != "1":
-        return "the container stage builds ~2.6 GB of images: run it with IR_CONTAINER_TEST=1"
+        return "the container stage builds ~4.5 GB of images: CI runs it (IR_CONTAINER_TEST=1)"
     if os.geteuid() != 0:
         return "rootful podman needs root"
     if shutil.which("podman") is None and shutil.which("apt-get") is None:
