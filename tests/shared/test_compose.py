@@ -37,9 +37,12 @@ def test_router_image_matches_installed_zenoh():
     shutil.which("docker-compose") is None,
     reason="Debian's docker-compose is not installed (apt-get install docker-compose)",
 )
-def test_docker_compose_config_validates():
+@pytest.mark.parametrize(
+    "compose", ["docker-compose.yml", "deploy/robot.yml", "deploy/offboard.yml"]
+)
+def test_docker_compose_config_validates(compose):
     r = subprocess.run(
-        ["docker-compose", "-f", str(COMPOSE), "--profile", "sim", "config", "-q"],
+        ["docker-compose", "-f", str(COMPOSE.parent / compose), "--profile", "sim", "config", "-q"],
         capture_output=True,
         text=True,
         cwd=COMPOSE.parent,
