@@ -105,7 +105,7 @@ class Containers:
         data = work / "data"
         data.mkdir(parents=True, exist_ok=True)
         shutil.copy(map_path, data / "map.irmap")
-        mount = {"volumes": [f"{data}:/app/data"]}
+        mount = {"volumes": [f"{data.resolve()}:/app/data"]}
         env = {"IR_PLANNER_GOAL_OBJECT": str(ep.goal_object)}
         sim_env = {"IR_SIM_SCENE_SEED": str(seed), "IR_SIM_MAX_STEPS": str(max_steps)}
         doc = {
@@ -115,7 +115,7 @@ class Containers:
                 "sim": {"environment": sim_env},
             }
         }
-        self.override = work / "compose.soak.yml"
+        self.override = (work / "compose.soak.yml").resolve()
         self.override.write_text(yaml.safe_dump(doc))
 
     def sh(self, *args: str, timeout: float = 300) -> str:
