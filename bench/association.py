@@ -28,11 +28,7 @@ from evaluation.estimated_map import (  # noqa: E402
 )
 from services.perception.estimated.association import AssociationScores  # noqa: E402
 from services.perception.estimated.segmentation import Segmenter  # noqa: E402
-from services.sim.episodes import make_episodes  # noqa: E402
-from services.sim.geodesic import Geodesic  # noqa: E402
-from services.sim.scene import generate_scene  # noqa: E402
-from services.sim.traversal import render_traversal  # noqa: E402
-from services.sim.world import Simulator  # noqa: E402
+from services.sim.traversal import imitate_teach_runs  # noqa: E402
 from shared.conventions import parse_seeds  # noqa: E402
 
 
@@ -52,13 +48,7 @@ def main() -> None:
     t0 = time.perf_counter()
     seeds = parse_seeds(a.seeds)
     for seed in seeds:
-        scene = generate_scene(seed, 2)
-        sim = Simulator(scene)
-        try:
-            ep = make_episodes(seed, "imitate", 1, geodesic=Geodesic(scene))[0]
-            trav = render_traversal(sim, ep.teach_route)
-        finally:
-            sim.close()
+        scene, (trav,) = imitate_teach_runs(seed, 2)
         gt = trav.instances
         if seg is None:
             labels = np.where(np.isin(gt, list(scene.structure_ids)), 0, gt).astype(np.int32)

@@ -18,7 +18,6 @@ from services.perception.estimated.association import (
     MaskAssociation,
     associate_masks,
     association_scores,
-    pair_scores,
 )
 from services.perception.estimated.features import (
     Features,
@@ -32,24 +31,6 @@ from shared.topomap import TopoMap
 WINDOW = 3  # each teach image against the next three
 MIN_SCORE = 3  # verified matches inside both masks (chosen on validation scenes)
 MIN_INLIERS = 15  # an image pair with fewer verified matches associates nothing
-
-
-def mutual_associations(
-    masks_a: np.ndarray, masks_b: np.ndarray, pts_a: np.ndarray, pts_b: np.ndarray, min_score: int
-) -> list[MaskAssociation]:
-    """Mask pairs that are each other's best (score >= min_score): a merged or split mask
-    that only half agrees with its partner is left out rather than joined to the wrong
-    object."""
-    la, lb, scores = pair_scores(masks_a, masks_b, pts_a, pts_b)
-    if la.size == 0 or lb.size == 0:
-        return []
-    best_b = scores.argmax(axis=1)
-    best_a = scores.argmax(axis=0)
-    return [
-        MaskAssociation(int(la[i]), int(lb[j]), int(scores[i, j]))
-        for i, j in enumerate(best_b.tolist())
-        if best_a[j] == i and scores[i, j] >= max(min_score, 1)
-    ]
 
 
 @dataclass
@@ -76,8 +57,7 @@ class FeatureAssociation:
         return self.matches[(a, b)]
 
     def associate(self, a: int, b: int, pa: np.ndarray, pb: np.ndarray) -> list[MaskAssociation]:
-        pick = mutual_associations if self.mutual else associate_masks
-        return pick(self.labels[a], self.labels[b], pa, pb, self.min_score)
+        return associate_masks(self.labels[a], self.labels[b], pa, pb, self.min_score, self.mutual)
 
     def image_pairs(self, n: int) -> list[tuple[int, int]]:
         return [(a, b) for a in range(n) for b in range(a + 1, min(n, a + 1 + self.window))]

@@ -91,14 +91,11 @@ class StackSession:
 
     def bus_settings(self, user: str) -> BusSettings:
         """Settings for a session of this stack's (authenticated as `user` with secrets)."""
-        who = {}
-        if self.secrets_dir is not None:
-            who = {
-                "user": user,
-                "password_file": str(security.password_path(self.secrets_dir, user)),
-            }
         return BusSettings(
-            connect=[self.endpoint], robot_id=self.robot_id, connect_timeout_ms=20000, **who
+            connect=[self.endpoint],
+            robot_id=self.robot_id,
+            connect_timeout_ms=20000,
+            **security.login(self.secrets_dir, user),
         )
 
     def _supervise(self) -> None:

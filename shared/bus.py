@@ -18,6 +18,13 @@ from shared import clock, codec, keys, security
 from shared.messages import Message
 
 
+def check_endpoints(v: list[str]) -> list[str]:
+    for e in v:
+        if "/" not in e:
+            raise ValueError(f"endpoint {e!r} must look like tcp/HOST:PORT or tls/HOST:PORT")
+    return v
+
+
 class BusSettings(BaseSettings):
     """Connection settings common to every process (env prefix `IR_`, e.g. IR_CONNECT)."""
 
@@ -56,10 +63,7 @@ class BusSettings(BaseSettings):
     @field_validator("connect", "listen")
     @classmethod
     def _endpoints(cls, v: list[str]) -> list[str]:
-        for e in v:
-            if "/" not in e:
-                raise ValueError(f"endpoint {e!r} must look like tcp/HOST:PORT")
-        return v
+        return check_endpoints(v)
 
     @model_validator(mode="after")
     def _security(self) -> BusSettings:

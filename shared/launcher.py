@@ -167,12 +167,7 @@ class Launcher:
 
     def identity(self, name: str) -> dict[str, str]:
         """The environment that makes a child authenticate as `name` ({} without secrets)."""
-        if not self.secrets_dir:
-            return {}
-        return {
-            "IR_USER": name,
-            "IR_PASSWORD_FILE": str(security.password_path(self.secrets_dir, name)),
-        }
+        return security.login_env(self.secrets_dir, name)
 
     def start(self) -> None:
         common = {"IR_CONNECT": json.dumps([self.endpoint])}
@@ -258,7 +253,7 @@ class Launcher:
         stop = threading.Event()
         signal.signal(signal.SIGINT, lambda *_: stop.set())
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
-        publisher = _StatsPublisher(self.endpoint, self.identity("launcher"))
+        publisher = _StatsPublisher(self.endpoint, security.login(self.secrets_dir, "launcher"))
         next_stats = time.monotonic()
         try:
             while not stop.wait(0.05):
@@ -275,9 +270,9 @@ class Launcher:
 class _StatsPublisher:
     """`stats/launcher` on the router the launcher runs; quiet until the router answers."""
 
-    def __init__(self, endpoint: str, identity: dict[str, str]) -> None:
+    def __init__(self, endpoint: str, login: dict[str, str]) -> None:
         self.endpoint = endpoint
-        self.identity = identity
+        self.login = login  # BusSettings fields of the launcher's identity
         self.bus = None
         self.started = time.time()
 
@@ -288,10 +283,9 @@ class _StatsPublisher:
 
         if self.bus is None:
             try:
-                who = {"user": self.identity.get("IR_USER", "")}
-                if who["user"]:
-                    who["password_file"] = self.identity["IR_PASSWORD_FILE"]
-                self.bus = Bus(BusSettings(connect=[self.endpoint], connect_timeout_ms=200, **who))
+                self.bus = Bus(
+                    BusSettings(connect=[self.endpoint], connect_timeout_ms=200, **self.login)
+                )
             except Exception:  # zenoh raises ZError while no router answers: try next period
                 return
         now = time.time()

@@ -14,6 +14,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from shared import security
+
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -100,12 +102,7 @@ class Cluster:
         self.router: Proc | None = None
 
     def identity(self, user: str) -> dict[str, str]:
-        if self.secrets_dir is None:
-            return {}
-        return {
-            "IR_USER": user,
-            "IR_PASSWORD_FILE": str(Path(self.secrets_dir) / f"{user}.password"),
-        }
+        return security.login_env(self.secrets_dir, user)
 
     def env(self, extra: dict[str, str] | None = None, user: str = "") -> dict[str, str]:
         return {
@@ -143,8 +140,8 @@ class Cluster:
         """A session of this test's own; with secrets it authenticates as `user`."""
         from shared.bus import Bus, BusSettings
 
-        if self.secrets_dir is not None and user:
-            kw = {"user": user, "password_file": self.identity(user)["IR_PASSWORD_FILE"], **kw}
+        if user:
+            kw = {**security.login(self.secrets_dir, user), **kw}
         return Bus(
             BusSettings(
                 connect=[self.endpoint], robot_id=self.robot_id, connect_timeout_ms=10000, **kw

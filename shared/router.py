@@ -19,7 +19,7 @@ from pydantic import field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from shared import security
-from shared.bus import BusSettings, zenoh_config
+from shared.bus import BusSettings, check_endpoints, zenoh_config
 from shared.service import setup_logging
 
 
@@ -41,10 +41,7 @@ class RouterConfig(BaseSettings):
     @field_validator("connect")
     @classmethod
     def _endpoints(cls, v: list[str]) -> list[str]:
-        for e in v:
-            if "/" not in e:
-                raise ValueError(f"IR_ROUTER_CONNECT endpoint {e!r} must look like tls/HOST:PORT")
-        return v
+        return check_endpoints(v)
 
 
 def router_settings(

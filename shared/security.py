@@ -51,6 +51,18 @@ def password_path(secrets_dir: Path, user: str) -> Path:
     return Path(secrets_dir) / f"{user}.password"
 
 
+def login(secrets_dir: Path | str | None, user: str) -> dict[str, str]:
+    """BusSettings fields that make a session authenticate as `user` ({} without secrets)."""
+    if not secrets_dir:
+        return {}
+    return {"user": user, "password_file": str(password_path(Path(secrets_dir), user))}
+
+
+def login_env(secrets_dir: Path | str | None, user: str) -> dict[str, str]:
+    """The same as the environment of a child process (IR_USER, IR_PASSWORD_FILE)."""
+    return {f"IR_{k.upper()}": v for k, v in login(secrets_dir, user).items()}
+
+
 def _private(path: Path, text: str) -> None:
     path.touch(mode=0o600, exist_ok=True)
     path.chmod(0o600)

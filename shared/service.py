@@ -131,19 +131,24 @@ class ServiceCore:
         self.counters.latencies_ms.append((time.perf_counter() - t0) * 1e3)
         return out
 
-    def on_payload(self, key: str, payload: bytes, now: float) -> Out:
-        self.counters.received += 1
+    def decode(self, key: str, payload: bytes) -> Message | None:
+        """The input's message, or None after rejecting it (unknown key, codec error)."""
         spec = self.logic.inputs.get(key)
         if spec is None:
             self.reject(key, "unknown_key", key)
-            return []
-        cls, policy = spec
+            return None
         try:
-            msg = codec.decode(payload, cls)
+            return codec.decode(payload, spec[0])
         except codec.CodecError as e:
             self.reject(key, e.kind, e.detail)
+            return None
+
+    def on_payload(self, key: str, payload: bytes, now: float) -> Out:
+        self.counters.received += 1
+        msg = self.decode(key, payload)
+        if msg is None:
             return []
-        return self.on_message(key, msg, now, policy)
+        return self.on_message(key, msg, now, self.logic.inputs[key][1])
 
     def on_message(self, key: str, msg: Message, now: float, policy: str = "latest") -> Out:
         if msg.robot_id != self.cfg.bus.robot_id:
@@ -288,12 +293,12 @@ class _Local:
         readers = self.readers.get(key, [])
         if not readers:
             return []
-        try:
-            msg = codec.decode(payload, readers[0].logic.inputs[key][0])
-        except codec.CodecError as e:
+        msg = readers[0].decode(key, payload)
+        if msg is None:
             for core in readers:
                 core.counters.received += 1
-                core.reject(key, e.kind, e.detail)
+                if core is not readers[0]:
+                    core.decode(key, payload)  # each reader counts and logs the rejection
             return []
         return self.on_message(key, msg, now)
 

@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 from services.perception.estimated.features import extract_rootsift
 from services.perception.estimated.vlad import save_vocabulary, train_vocabulary
-from shared.conventions import EVAL_SEED_START, training_seeds
+from shared.conventions import training_seeds
 
 VOCABULARY_FILE = "vocabulary.npz"
 RECORD_FILE = "vocabulary_record.json"
@@ -26,29 +26,14 @@ PER_IMAGE = 200  # descriptors kept per image (strongest first), so no image dom
 def teach_images(seed: int, heights=(None, ROBOT_CAMERA_HEIGHT)) -> list[np.ndarray]:
     """RGB frames along the first imitate teach run of version-2 scene `seed`, at the mapping
     camera height and the robot's."""
-    from services.sim.episodes import make_episodes
-    from services.sim.geodesic import Geodesic
-    from services.sim.scene import generate_scene
-    from services.sim.traversal import render_traversal
-    from services.sim.world import Simulator
+    from services.sim.traversal import imitate_teach_runs
 
-    scene = generate_scene(seed, 2)
-    sim = Simulator(scene)
-    try:
-        ep = make_episodes(seed, "imitate", 1, geodesic=Geodesic(scene))[0]
-        return [
-            im for h in heights for im in render_traversal(sim, ep.teach_route, camera_height=h).rgb
-        ]
-    finally:
-        sim.close()
+    _scene, runs = imitate_teach_runs(seed, 2, heights)
+    return [im for trav in runs for im in trav.rgb]
 
 
 def run(seeds: str = "0-39", k: int = 64, out_dir: str = "weights/vlad", seed: int = 0) -> dict:
-    scenes = training_seeds(seeds)
-    if any(s >= EVAL_SEED_START for s in scenes):
-        raise ValueError(
-            f"vocabulary seeds {seeds!r} include evaluation scenes (>= {EVAL_SEED_START})"
-        )
+    scenes = training_seeds(seeds)  # refuses evaluation scenes
     t0 = time.perf_counter()
     chunks, images = [], 0
     for s in tqdm(scenes, desc="teach runs", unit="scene"):

@@ -80,3 +80,24 @@ def unmapped_goal(sim: object) -> Callable[[object], str | None]:
         return None
 
     return why
+
+
+def imitate_teach_runs(
+    seed: int, version: int = 2, camera_heights: tuple[float | None, ...] = (None,)
+) -> tuple[object, list[Traversal]]:
+    """Scene `seed` (generator `version`) and its first imitate episode's teach run rendered
+    at each of `camera_heights` (None: the mapping camera's)."""
+    from services.sim.episodes import make_episodes
+    from services.sim.geodesic import Geodesic
+    from services.sim.scene import generate_scene
+    from services.sim.world import Simulator
+
+    scene = generate_scene(seed, version)
+    sim = Simulator(scene)
+    try:
+        ep = make_episodes(seed, "imitate", 1, geodesic=Geodesic(scene))[0]
+        return scene, [
+            render_traversal(sim, ep.teach_route, camera_height=h) for h in camera_heights
+        ]
+    finally:
+        sim.close()

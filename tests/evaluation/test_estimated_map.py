@@ -13,11 +13,7 @@ import numpy as np
 import pytest
 
 from evaluation.estimated_map import build_estimated_map, estimated_association
-from services.sim.episodes import make_episodes
-from services.sim.geodesic import Geodesic
-from services.sim.scene import generate_scene
-from services.sim.traversal import render_traversal
-from services.sim.world import Simulator
+from services.sim.traversal import imitate_teach_runs
 from shared.launcher import REPO
 from shared.traversal import save_traversal
 
@@ -27,13 +23,7 @@ FRAMES = 12
 
 @pytest.fixture(scope="module")
 def teach():
-    scene = generate_scene(SEED, 2)
-    sim = Simulator(scene)
-    try:
-        ep = make_episodes(SEED, "imitate", 1, geodesic=Geodesic(scene))[0]
-        trav = render_traversal(sim, ep.teach_route)
-    finally:
-        sim.close()
+    scene, (trav,) = imitate_teach_runs(SEED, 2)
     n = min(FRAMES, len(trav.poses))
     short = replace(
         trav,

@@ -112,9 +112,8 @@ def _session(secrets, port: int, user: str, robot_id: str) -> Bus:
         BusSettings(
             connect=[f"tcp/127.0.0.1:{port}"],
             robot_id=robot_id,
-            user=user,
-            password_file=str(security.password_path(secrets, user)),
             connect_timeout_ms=20000,
+            **security.login(secrets, user),
         )
     )
 
@@ -162,10 +161,7 @@ def test_robot_and_offboard_hosts_over_a_tls_link(tmp_path):
                     "IR_TLS_MTLS": "true",
                     "IR_ROUTER_LINK_PEERS": '["robot"]',
                     "IR_ROUTER_LOCAL_SERVICES": '["planner", "controller"]',
-                    **{
-                        "IR_USER": "offboard",
-                        "IR_PASSWORD_FILE": str(security.password_path(secrets, "offboard")),
-                    },
+                    **security.login_env(secrets, "offboard"),
                 },
             )
         )

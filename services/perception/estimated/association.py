@@ -61,18 +61,22 @@ def associate_masks(
     pts_a: np.ndarray,
     pts_b: np.ndarray,
     min_score: int = 1,
+    mutual: bool = False,
 ) -> list[MaskAssociation]:
     """Each mask of A with its best-scoring mask of B (score >= min_score), by label_a.
-    Ties go to the smaller label_b, so the result does not depend on match order."""
+    Ties go to the smaller label_b, so the result does not depend on match order. `mutual`:
+    only pairs that are also the best mask of A for their mask of B, so a merged or split
+    mask that only half agrees with its partner is left out rather than joined to the wrong
+    object."""
     la, lb, scores = pair_scores(masks_a, masks_b, pts_a, pts_b)
-    if lb.size == 0:
+    if la.size == 0 or lb.size == 0:
         return []
     best = scores.argmax(axis=1)  # (P,) first maximum = smallest label among ties
     top = scores[np.arange(la.size), best]
-    return [
-        MaskAssociation(int(la[i]), int(lb[best[i]]), int(top[i]))
-        for i in np.nonzero(top >= max(min_score, 1))[0]
-    ]
+    keep = top >= max(min_score, 1)
+    if mutual:
+        keep &= scores.argmax(axis=0)[best] == np.arange(la.size)
+    return [MaskAssociation(int(la[i]), int(lb[best[i]]), int(top[i])) for i in np.nonzero(keep)[0]]
 
 
 def majority_labels(est: np.ndarray, gt: np.ndarray) -> dict[int, int]:
