@@ -49,7 +49,19 @@ def rss_kb(pid: int) -> int | None:
     return None
 
 
-class Processes:
+class Backend:
+    """Where the stack runs: `pid(service)` of its main process, `restarts(service)`, `bus`."""
+
+    def pid(self, service: str) -> int | None:
+        raise NotImplementedError
+
+    def kill(self, service: str) -> None:
+        pid = self.pid(service)
+        if pid:
+            os.kill(pid, signal.SIGKILL)
+
+
+class Processes(Backend):
     """The services as supervised processes on an embedded router."""
 
     def __init__(self, seed: int, work: Path, max_steps: int) -> None:
@@ -83,13 +95,8 @@ class Processes:
     def restarts(self, service: str) -> int:
         return self.session.launcher.status()[service]["restarts"]
 
-    def kill(self, service: str) -> None:
-        pid = self.pid(service)
-        if pid:
-            os.kill(pid, signal.SIGKILL)
 
-
-class Containers:
+class Containers(Backend):
     """The compose stack of scripts/containers.sh (images must be built)."""
 
     SCRIPT = REPO / "scripts" / "containers.sh"
@@ -151,11 +158,6 @@ class Containers:
 
     def restarts(self, service: str) -> int:
         return int(self._inspect(service, "{{.RestartCount}}") or 0)
-
-    def kill(self, service: str) -> None:
-        pid = self.pid(service)
-        if pid:
-            os.kill(pid, signal.SIGKILL)
 
 
 class Soak:
