@@ -24,11 +24,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from services.perception.estimated.features import extract_rootsift  # noqa: E402
 from services.perception.estimated.vlad import PlaceIndex, load_vocabulary  # noqa: E402
 from services.perception.estimated.yaw import wrap_angle, yaw_between  # noqa: E402
-from services.sim.episodes import make_episodes  # noqa: E402
-from services.sim.geodesic import Geodesic  # noqa: E402
-from services.sim.scene import generate_scene  # noqa: E402
-from services.sim.traversal import frame_poses, render_traversal  # noqa: E402
-from services.sim.world import Simulator  # noqa: E402
+from services.sim.traversal import (  # noqa: E402
+    first_imitate,
+    frame_poses,
+    offset_poses,
+    render_traversal,
+)
 from shared.conventions import MIN_MASK_PIXELS, parse_seeds  # noqa: E402
 
 RADIUS_M = 2.0
@@ -53,11 +54,8 @@ def main() -> None:
     yaw_tried = {"forward": 0, "reverse": 0}
     seeds = parse_seeds(a.seeds)
     for seed in seeds:
-        scene = generate_scene(seed, 2)
-        structure = set(scene.structure_ids)
-        sim = Simulator(scene)
-        try:
-            ep = make_episodes(seed, "imitate", 1, geodesic=Geodesic(scene))[0]
+        with first_imitate(seed, 2) as (scene, sim, ep):
+            structure = set(scene.structure_ids)
             teach = render_traversal(sim, ep.teach_route)
             rng = np.random.default_rng([seed, 7])
             queries = {}
@@ -65,21 +63,13 @@ def main() -> None:
                 ("forward", ep.teach_route),
                 ("reverse", ep.teach_route[::-1]),
             ):
-                poses = frame_poses(route)
-                poses = poses + np.column_stack(
-                    [
-                        rng.uniform(-0.5, 0.5, (len(poses), 2)),
-                        np.radians(rng.uniform(-30, 30, len(poses))),
-                    ]
-                )
+                poses = offset_poses(frame_poses(route), rng)
                 obs = [sim.render(pose=p, camera_height=0.4) for p in poses]
                 queries[direction] = (
                     np.stack([o.rgb for o in obs]),
                     np.stack([o.instances for o in obs]),
                     poses,
                 )
-        finally:
-            sim.close()
         intr = tuple(float(k) for k in teach.intrinsics)
         index = PlaceIndex(vocab, intr)
         map_features = [extract_rootsift(im) for im in teach.rgb]

@@ -30,8 +30,18 @@ class BenchOptions:
     distributed: bool = False  # through the real services over Zenoh instead of in-process
     scene_version: int = 1  # procedural generator (1: the committed benchmark's scenes)
     localize: str | None = None  # GT localiser; None: "pose" on version 1, "position" after
+    perception: str = "gt"  # "estimated": frames without truth, maps by the segmenter
+    place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) | "vlad" (VLAD-PR)
 
     def __post_init__(self) -> None:
+        if self.perception not in ("gt", "estimated"):
+            raise ValueError(f"perception={self.perception!r}: choose gt or estimated")
+        if self.place not in ("gt", "vlad"):
+            raise ValueError(f"place={self.place!r}: choose gt or vlad")
+        if self.perception == "estimated" and (self.distributed or self.scene_version < 2):
+            raise ValueError(
+                "estimated perception runs in-process on version-2 (textured) scenes only"
+            )
         if self.localize not in (None, "position", "pose", "shared"):
             raise ValueError(f"localize={self.localize!r}: choose position, pose or shared")
         if self.scene_version not in (1, 2):
@@ -82,6 +92,14 @@ class _Worker:
             )[index]
         return self.episodes[key]
 
+    def segmenter(self):
+        from services.perception.config import PerceptionConfig
+        from services.perception.estimated.segmentation import Segmenter
+
+        if not hasattr(self, "_segmenter"):
+            self._segmenter = Segmenter(PerceptionConfig().segmenter)
+        return self._segmenter
+
     def model(self, path: Path):
         from services.controller.model import load_checkpoint
 
@@ -125,12 +143,21 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         }
     sim, geo = w.scene(job.scene_seed)
     ep, bias = job.variant(base)
-    map_path = map_for(base, sim, opts.cache_dir or opts.out_dir / "maps")
+    cache = opts.cache_dir or opts.out_dir / "maps"
+    goal = base.goal_object
+    if opts.perception == "estimated":
+        from evaluation.estimated_map import estimated_map_for
+
+        map_path, goal = estimated_map_for(base, sim, cache, w.segmenter())
+    else:
+        map_path = map_for(base, sim, cache)
     stack_opts = StackOptions(
         intent_bias_deg=bias,
         structure_ids=tuple(w.scene_obj.structure_ids),
         localize=opts.localizer,
         scene_version=opts.scene_version,
+        perception=opts.perception,
+        place=opts.place,
     )
     weights = method.weights_for(opts.scene_version)
     if opts.distributed:
@@ -150,14 +177,20 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         stack = build_stack(
             method,
             map_path,
-            base.goal_object,
+            goal,
             stack_opts,
             model=w.model(weights) if weights else None,
         )
         res = run_episode(
             ep,
             stack,
-            sim_logic_for(sim, geo, opts.max_steps),
+            sim_logic_for(
+                sim,
+                geo,
+                opts.max_steps,
+                rgb=opts.perception == "estimated",
+                truth=opts.perception == "gt",
+            ),
             method.name,
             job.experiment,
             intent_bias_deg=bias,
@@ -174,6 +207,8 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         row |= {"scene_version": opts.scene_version, "localize": opts.localizer}
         if weights is not None:
             row["weights"] = str(weights.relative_to(method_registry.WEIGHTS.parent))
+    if opts.perception != "gt":
+        row |= {"perception": opts.perception, "place": opts.place}
     return row
 
 
@@ -182,8 +217,8 @@ def _run_job_star(args: tuple[Job, BenchOptions]) -> dict:
 
 
 def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
-    """Keys already in `results`; refuses a file made with another scene version or
-    localiser (resuming would mix two regimes in one table)."""
+    """Keys already in `results`; refuses a file made with another scene version, localiser
+    or perception (resuming would mix two regimes in one table)."""
     if not results.exists():
         return set()
     keys = set()
@@ -194,12 +229,19 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
         except (json.JSONDecodeError, KeyError, TypeError):
             continue  # a line cut by an interrupted write: that job runs again
         if opts is not None:
-            theirs = (row.get("scene_version", 1), row.get("localize", "pose"))
-            if theirs != (opts.scene_version, opts.localizer):
+            theirs = (
+                row.get("scene_version", 1),
+                row.get("localize", "pose"),
+                row.get("perception", "gt"),
+                row.get("place", "gt"),
+            )
+            ours = (opts.scene_version, opts.localizer, opts.perception, opts.place)
+            if theirs != ours:
                 raise SystemExit(
                     f"{results} holds rows of scene version {theirs[0]} / localiser "
-                    f"{theirs[1]}; this run is version {opts.scene_version} / "
-                    f"{opts.localizer}: use another --out"
+                    f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}); this run is "
+                    f"version {ours[0]} / {ours[1]} / {ours[2]} (place {ours[3]}): use "
+                    "another --out"
                 )
     return keys
 

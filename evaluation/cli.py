@@ -39,6 +39,14 @@ def bench(
     localize: str = typer.Option(
         "", help="GT localiser position|pose|shared (default: pose on version 1, else position)"
     ),
+    perception: str = typer.Option(
+        "gt",
+        help="gt: the simulator's ids and pose; estimated: RGB + depth only (segmenter, RootSIFT "
+        "association, essential-matrix yaw; maps built the same way)",
+    ),
+    place: str = typer.Option(
+        "gt", help="estimated perception's localiser: gt (GT-PR, by true position) or vlad"
+    ),
 ) -> None:
     """Run the paper's experiments in lock-step, in-process; resumes an interrupted run."""
     from evaluation.bench import BenchOptions, run_bench
@@ -65,6 +73,8 @@ def bench(
             distributed=distributed,
             scene_version=scene_version,
             localize=localize or None,
+            perception=perception,
+            place=place,
         ),
     )
     from evaluation import report
@@ -153,6 +163,11 @@ def map_build(
     except (TraversalError, MapError) as e:
         raise SystemExit(str(e)) from e
     save_map(topo, output)
+    if perception == "estimated":
+        from services.perception.estimated.mapfeatures import image_features, save_map_features
+
+        feats = image_features(tr.rgb)
+        typer.echo(f"wrote {save_map_features(feats, output)} (the images' features)")
     zero = int((topo.edge_weight == 0).sum())
     typer.echo(
         f"map {output} ({perception}): {topo.num_nodes} nodes, {topo.edge_src.size - zero} "

@@ -17,7 +17,7 @@ from services.sim.logic import SimLogic
 from services.sim.world import Simulator
 from shared import keys
 from shared.inproc import InProcess
-from shared.messages import CameraFrame, Guidance, SimTruth, VelocityCommand, Waypoints
+from shared.messages import Guidance, SimTruth, VelocityCommand, Waypoints
 from shared.service import ServiceCore
 
 MAX_STEPS = 300
@@ -64,24 +64,30 @@ class EpisodeResult:
 
 
 def sim_config(
-    max_steps: int = MAX_STEPS, rgb: bool = False, scene_version: int = 1
+    max_steps: int = MAX_STEPS, rgb: bool = False, scene_version: int = 1, truth: bool = True
 ) -> SimServiceConfig:
-    """The lock-step simulator service's settings for benchmark episodes."""
+    """The lock-step simulator service's settings for benchmark episodes; `truth`: instance
+    ids and pose in the camera frame (GT perception)."""
     return SimServiceConfig(
         mode="lockstep",
         step_dt=CONTROL_DT,
         max_steps=max_steps,
         send_rgb=rgb,
+        send_truth=truth,
         scene_version=scene_version,
         max_age_s=0.0,
     )
 
 
 def sim_logic_for(
-    sim: Simulator, geo: Geodesic, max_steps: int = MAX_STEPS, rgb: bool = False
+    sim: Simulator,
+    geo: Geodesic,
+    max_steps: int = MAX_STEPS,
+    rgb: bool = False,
+    truth: bool = True,
 ) -> SimLogic:
     """The sim service's own logic over an already built world (reused per scene)."""
-    return SimLogic(sim_config(max_steps, rgb, sim.scene.version), world=(sim, geo))
+    return SimLogic(sim_config(max_steps, rgb, sim.scene.version, truth), world=(sim, geo))
 
 
 def run_episode(
@@ -107,10 +113,11 @@ def run_episode(
         if truth.done:
             break
         now = time.time()
+        stack.publish(keys.SIM_TRUTH, truth, now)  # read only by GT-PR's evaluation localiser
         published = stack.publish(keys.FRAME, frame, now)
         cmd = next((m for k, m in published if isinstance(m, VelocityCommand)), None)
         if record:
-            traj.append(_record(frame, published, cmd))
+            traj.append(_record(truth, published, cmd))
         if cmd is None:  # nothing came out of the stack: the robot holds still
             cmd = VelocityCommand(**frame.header(), v=0.0, w=0.0, stopped=True, reason="no_cmd")
             cmd.robot_id = sim.cfg.bus.robot_id
@@ -156,11 +163,11 @@ def episode_result(
     )
 
 
-def _record(frame: CameraFrame, out: list, cmd: VelocityCommand | None) -> StepRecord:
+def _record(truth: SimTruth, out: list, cmd: VelocityCommand | None) -> StepRecord:
     g = next((m for _, m in out if isinstance(m, Guidance)), None)
     wp = next((m for _, m in out if isinstance(m, Waypoints)), None)
     return StepRecord(
-        pose=tuple(float(x) for x in frame.pose),
+        pose=tuple(float(x) for x in truth.pose),
         v=cmd.v if cmd else 0.0,
         w=cmd.w if cmd else 0.0,
         intent=tuple(wp.intent) if wp is not None else (0.0, 0.0),

@@ -10,8 +10,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from services.perception.estimated.association import (
     AssociationScores,
@@ -25,7 +28,11 @@ from services.perception.estimated.features import (
     matched_points,
     verified_matches,
 )
+from services.perception.estimated.mapfeatures import image_features, save_map_features
 from services.planner.builder import ImageNodes, build_map
+from services.sim.traversal import render_traversal
+from shared.conventions import MAP_SUFFIX
+from shared.mapfile import save_map
 from shared.topomap import TopoMap
 
 WINDOW = 3  # each teach image against the next three
@@ -110,12 +117,63 @@ def estimated_association(trav, labels: np.ndarray, **kw) -> FeatureAssociation:
     return FeatureAssociation(labels, feats, intr, **kw)
 
 
+def object_ids(topo: TopoMap) -> np.ndarray:
+    """(N,) int32 object id of each node, 1..K: the components of the zero-weight edges (one
+    physical object as the association found it), numbered in order of first node."""
+    zero = topo.edge_weight == 0
+    n = topo.num_nodes
+    adj = sp.coo_array(
+        (np.ones(int(zero.sum())), (topo.edge_src[zero], topo.edge_dst[zero])), shape=(n, n)
+    )
+    _k, comp = connected_components(adj, directed=False)
+    _first, order = np.unique(comp, return_index=True)
+    rank = np.empty(order.size, np.int32)
+    rank[np.argsort(order)] = np.arange(1, order.size + 1, dtype=np.int32)
+    return rank[comp]
+
+
 def build_estimated_map(
     trav, segmenter, source: str = "", **kw
 ) -> tuple[TopoMap, FeatureAssociation]:
     """The teach run's map from the segmenter's masks and feature association (no truth ids;
-    no structure to cull: the segmenter leaves floor and ceiling as background)."""
+    label 0, the segmenter's background of floor and ceiling, is no node). A node's
+    `node_instance` is its estimated object (object_ids), what a goal names."""
     labels = segment_traversal(trav, segmenter)
     assoc = estimated_association(trav, labels, **kw)
-    topo = build_map(replace(trav, instances=labels), assoc, structure_ids=(), source=source)
+    topo = build_map(replace(trav, instances=labels), assoc, structure_ids=(0,), source=source)
+    topo.node_instance = object_ids(topo)
     return topo, assoc
+
+
+def goal_in_estimated_map(topo: TopoMap, gt_instances: np.ndarray, goal: int) -> int:
+    """The estimated object a user pointing at true object `goal` in the teach images means:
+    the one whose masks cover most of its pixels (then the most of its own pixels). -1 when
+    no mask touches it."""
+    cover: dict[int, int] = {}
+    for node in range(topo.num_nodes):
+        hit = int((gt_instances[topo.node_image[node]][topo.mask(node)] == goal).sum())
+        if hit:
+            obj = int(topo.node_instance[node])
+            cover[obj] = cover.get(obj, 0) + hit
+    return max(cover, key=lambda o: (cover[o], -o)) if cover else -1
+
+
+def estimated_map_for(ep, sim, cache_dir: Path, segmenter) -> tuple[Path, int]:
+    """The episode's teach-run map built by estimated perception, with its images' features
+    beside it, and the estimated object the episode's goal is (what a user would point at in
+    the teach images); built on first use, then read from `cache_dir`."""
+    path = cache_dir / f"est-v{sim.scene.version}-{ep.scene_seed}-{ep.task}-{ep.index}{MAP_SUFFIX}"
+    goal_file = path.with_name(path.name + ".goal")
+    if not goal_file.exists():  # written last: its presence means the map is whole
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
+        topo, _assoc = build_estimated_map(trav, segmenter, source=f"episode {ep.episode_id}")
+        save_map_features(image_features(trav.rgb), path)
+        tmp = path.with_suffix(".tmp")
+        save_map(topo, tmp)
+        tmp.replace(path)
+        goal = goal_in_estimated_map(topo, trav.instances, ep.goal_object)
+        tmp_goal = goal_file.with_suffix(".tmp")
+        tmp_goal.write_text(f"{goal}\n")
+        tmp_goal.replace(goal_file)
+    return path, int(goal_file.read_text())

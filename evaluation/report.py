@@ -291,7 +291,12 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
 
     main = summarize_rows([r for r in rows if r["experiment"] == "main"], ("method", "task"))
     cells = {(m, t): main.get((m, t)) for m in MAIN_METHODS for t in MAIN_TASKS}
-    md += ["", "## Main comparison (GT-Topological)", ""]
+    estimated = any(r.get("perception") == "estimated" for r in rows)
+    md += [
+        "",
+        f"## Main comparison ({'estimated perception' if estimated else 'GT-Topological'})",
+        "",
+    ]
     md += ["Cells: SR / SPL / SSPL (%) · mean steps of successes. " + _n_line(cells.values()), ""]
     body = [
         [m]
@@ -360,6 +365,9 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
             + [_num(sum(contacts) / len(contacts)) if contacts else DASH]
         )
     md += _table(["Method", "Steps", "SR (%)", "SPL", "SSPL", "Contacts"], body)
+    if estimated:
+        md += ["", "## Learned perception (the paper's second table)", ""]
+        md += learned_perception_table(rows)
 
     out = Path(out_md)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -451,3 +459,18 @@ def _save(fig, out_png: str | Path) -> Path:
     fig.savefig(out)
     plt.close(fig)
     return out
+
+
+def learned_perception_table(rows: list[dict]) -> list[str]:
+    """The paper's learned-perception table from main-experiment rows of estimated
+    perception: one line per (method, localiser), GT-PR lines first, SR / SPL / SSPL (%)."""
+    est = [r for r in rows if r.get("perception") == "estimated" and r["experiment"] == "main"]
+    cells = summarize_rows(est, ("method", "place", "task"))
+    body = []
+    for place, label in (("gt", "GT-PR"), ("vlad", "VLAD-PR")):
+        for m in MAIN_METHODS:
+            line = [cells.get((m, place, t)) for t in MAIN_TASKS]
+            if any(s is not None for s in line):
+                body.append([f"{m} ({label})"] + [_triple(s) for s in line])
+    out = ["Cells: SR / SPL / SSPL (%). " + _n_line(s for s in cells.values()), ""]
+    return out + _table(["Method (localiser)", *(TASK_TITLES[t] for t in MAIN_TASKS)], body)

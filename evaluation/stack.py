@@ -9,8 +9,8 @@ from pathlib import Path
 from evaluation.methods import Method
 from services.controller.config import ControllerConfig
 from services.controller.logic import ControllerLogic
+from services.perception.__main__ import logic_for
 from services.perception.config import PerceptionConfig
-from services.perception.logic import PerceptionLogic
 from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
@@ -32,6 +32,8 @@ class StackOptions:
     structure_ids: tuple[int, ...] = STRUCTURE_IDS  # the scene's non-object ids (its version's)
     localize: str = "pose"  # perception's GT localiser: "position" (GT-PR) | "pose" | "shared"
     scene_version: int = 1  # the scenes' generator version: picks the weights trained on them
+    perception: str = "gt"  # "estimated": RGB + depth only, the learned-perception pipeline
+    place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) or "vlad" (VLAD-PR)
 
 
 def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
@@ -78,8 +80,13 @@ def service_configs(
     # nor intents held by wall-clock lifetimes: a frame without a valid intent gets none
     hold = {"hold_planner_intent": not lockstep}
     timeouts = {"depth_timeout_s": 30.0, "waypoint_timeout_s": 30.0} if lockstep else {}
+    estimated = opts.perception == "estimated"
+    # frames without truth carry no pose: the safety layer's memory follows odometry
+    pose_source = {"pose_source": "odometry"} if estimated else {}
     return {
         "perception": PerceptionConfig(
+            mode="estimated" if estimated else "gt",
+            place=opts.place if estimated else "vlad",
             map_path=str(map_path),
             structure_ids=list(opts.structure_ids),
             localize=opts.localize,
@@ -98,7 +105,7 @@ def service_configs(
             **hold,
             **common,
         ),
-        "safety": SafetyConfig(refine=method.refine, **timeouts, **common),
+        "safety": SafetyConfig(refine=method.refine, **timeouts, **pose_source, **common),
     }
 
 
@@ -113,7 +120,7 @@ def build_stack(
     """`model`: the already loaded network of `method` (workers load each weights file once)."""
     cfgs = service_configs(method, map_path, goal_object, opts)
     logics = {
-        "perception": PerceptionLogic(cfgs["perception"]),
+        "perception": logic_for(cfgs["perception"]),
         "planner": PlannerLogic(cfgs["planner"]),
         "controller": ControllerLogic(cfgs["controller"], model=model),
         "safety": SafetyLogic(cfgs["safety"]),

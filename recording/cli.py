@@ -203,12 +203,13 @@ def teach_record(
         while not stop.is_set() and time.monotonic() < deadline:
             try:
                 frame = chan.recv(0.1)
-            except CodecError as e:
-                bad += 1  # bad input: counted, dropped, logged once
+                kept = frame is not None and frame.robot_id == bus.robot_id and run.add(frame)
+            except (CodecError, ValueError) as e:
+                bad += 1  # bad input (or a frame without truth): counted, dropped, logged once
                 if bad == 1:
                     typer.echo(f"teach: dropping a bad frame ({e})", err=True)
                 continue
-            if frame is not None and frame.robot_id == bus.robot_id and run.add(frame):
+            if kept:
                 typer.echo(f"teach: frame {len(run.frames)} at {run.travelled:.2f} m")
         chan.close()
     try:

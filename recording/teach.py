@@ -31,6 +31,12 @@ class TeachRun:
     def add(self, frame: CameraFrame) -> bool:
         """Feed every frame; returns True when this one is kept."""
         self.seen += 1
+        if frame.pose is None or frame.instances is None:
+            raise ValueError(
+                f"frame {frame.seq} has no pose or no instance ids: a teach run is recorded "
+                "from a camera with truth (IR_SIM_SEND_TRUTH=true, or the camera service's "
+                "poses and instances files)"
+            )
         if self.frames and frame.depth.shape != self.frames[0].depth.shape:
             self.skipped_shape += 1
             return False

@@ -88,12 +88,14 @@ class Message(BaseModel):
 
 
 class CameraFrame(Message):
+    # 1.1: instances and pose may be absent: a camera as a real robot has (RGB + depth)
+    schema_version: ClassVar[tuple[int, int]] = (1, 1)
     rgb: Array | None = None  # (H, W, 3) uint8
     depth: Array  # (H, W) float32 z-depth metres
-    instances: Array  # (H, W) int32 instance ids
+    instances: Array | None = None  # (H, W) int32 instance ids (simulator truth)
     intrinsics: tuple[float, float, float, float]  # fx, fy, cx, cy
     camera_height: float = 0.4
-    pose: Pose = (0.0, 0.0, 0.0)
+    pose: Pose | None = None  # the camera's true pose (simulator truth)
     episode_id: str = ""
 
     @model_validator(mode="after")

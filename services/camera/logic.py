@@ -190,13 +190,14 @@ class CameraLogic(Logic):
             return d.astype(np.float32) * np.float32(self.cfg.depth_scale)
         return d.astype(np.float32)
 
-    def _instances(self, i: int) -> np.ndarray:
+    def _instances(self, i: int) -> np.ndarray | None:
+        """The aligned instance image, None without one (a camera knows no object ids)."""
         m = self._aligned(self.instances, i)
-        return np.zeros(self.size[::-1], np.int32) if m is None else m.astype(np.int32)
+        return None if m is None else m.astype(np.int32)
 
-    def _pose(self, i: int) -> tuple[float, float, float]:
+    def _pose(self, i: int) -> tuple[float, float, float] | None:
         if self.poses is None or i >= len(self.poses):
-            return (0.0, 0.0, 0.0)
+            return None
         return tuple(float(v) for v in self.poses[i])
 
     def stats_extra(self) -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Literal
 
 from pydantic import Field
@@ -10,10 +11,15 @@ from pydantic_settings import SettingsConfigDict
 from shared.conventions import STRUCTURE_IDS
 from shared.service import ServiceConfig
 
+WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
+
 
 class PerceptionConfig(ServiceConfig):
     model_config = SettingsConfigDict(env_prefix="IR_PERCEPTION_", extra="ignore")
 
+    # gt: the simulator's instance ids and pose in each frame; estimated: RGB + depth only
+    # (segmentation network, RootSIFT association, place recognition, essential-matrix yaw)
+    mode: Literal["gt", "estimated"] = "gt"
     map_path: str | None = None  # also set / changed live by a Goal message with map_path
     # GT localisation to a map image: "position" = nearest by 2-D position only (ObjectReact's
     # GT localiser, the paper's GT-PR); "pose" = position + heading_weight * |yaw difference|;
@@ -22,3 +28,13 @@ class PerceptionConfig(ServiceConfig):
     heading_weight: float = Field(0.5, ge=0)  # metres per radian, for "pose" and "shared"
     match_window: int = Field(10, ge=0)  # map images either side of the localised one
     structure_ids: list[int] = list(STRUCTURE_IDS)  # never objects: culled like the map does
+    # estimated mode: "vlad" = VLAD-PR over the map images; "gt" = GT-PR, the nearest map image
+    # to the simulator's true position read from sim/truth (an evaluation setting)
+    place: Literal["vlad", "gt"] = "vlad"
+    segmenter: Path = WEIGHTS_DIR / "seg" / "segmenter.onnx"
+    vocabulary: Path = WEIGHTS_DIR / "vlad" / "vocabulary.npz"
+    associate_window: int = Field(1, ge=0)  # map images either side matched feature by feature
+    # verified matches inside both masks to associate a frame mask with a map node: on
+    # validation scenes 900-903 (bench/perception_frames.py) 2 matched 4.05 masks per frame
+    # at precision 0.83, 3 matched 3.33 at 0.80
+    min_score: int = Field(2, ge=1)

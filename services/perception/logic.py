@@ -17,13 +17,27 @@ from shared import keys
 from shared.conventions import COSTMAP_SHAPE
 from shared.mapfile import load_map
 from shared.messages import CameraFrame, Goal, Message, PerceptionObjects
-from shared.service import Logic
+from shared.service import Logic, Reject
 from shared.topomap import MapError, TopoMap
 
 log = logging.getLogger("intentreact.perception")
 
 
-class PerceptionLogic(Logic):
+class MapLogic(Logic):
+    """What both perception modes share: a map loaded at start or switched by a Goal."""
+
+    map_path: str | None = None
+
+    def use_map(self, path: str) -> bool:
+        raise NotImplementedError
+
+    def on_goal(self, msg: Goal) -> list[tuple[str, Message]]:
+        if msg.map_path and msg.map_path != self.map_path:
+            self.use_map(msg.map_path)
+        return []
+
+
+class PerceptionLogic(MapLogic):
     outputs = {keys.OBJECTS: PerceptionObjects}
 
     def __init__(self, cfg: PerceptionConfig) -> None:
@@ -59,10 +73,14 @@ class PerceptionLogic(Logic):
     def handle(self, key: str, msg: Message, now: float) -> list[tuple[str, Message]]:
         if key == keys.GOAL:
             assert isinstance(msg, Goal)
-            if msg.map_path and msg.map_path != self.map_path:
-                self.use_map(msg.map_path)
-            return []
+            return self.on_goal(msg)
         assert isinstance(msg, CameraFrame)
+        if msg.instances is None or msg.pose is None:
+            raise Reject(
+                "no_truth",
+                "the frame has no instance ids or no pose: GT perception needs the "
+                "simulator's truth (IR_SIM_SEND_TRUTH=true) or IR_PERCEPTION_MODE=estimated",
+            )
         return [(keys.OBJECTS, self.objects(msg))]
 
     def objects(self, frame: CameraFrame) -> PerceptionObjects:

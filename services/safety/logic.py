@@ -88,6 +88,14 @@ class SafetyLogic(Logic):
     def handle(self, key: str, msg: Message, now: float) -> Out:
         if key == keys.FRAME:
             assert isinstance(msg, CameraFrame)
+            if self.odometry is None and msg.pose is None:
+                # a camera without a pose (estimated perception, a real robot's camera):
+                # the obstacle memory follows odometry from here on
+                log.warning(
+                    "service=safety frames carry no pose: obstacle memory follows odometry "
+                    "(IR_SAFETY_POSE_SOURCE=odometry says so from the start)"
+                )
+                self.odometry = Odometry()
             pose = msg.pose
             if self.odometry is not None:  # what was commanded since the last frame
                 pose = self.odometry.advance(msg.stamp, *self._previous)

@@ -28,6 +28,9 @@ class SimServiceConfig(ServiceConfig):
     wait_for_reset: bool = False  # lock-step: publish nothing until the first SimReset
     max_steps: int = Field(300, gt=0)
     send_rgb: bool = True
+    # false: the camera frame carries RGB + depth only, as a real robot's camera; the true
+    # pose and instance ids stay on sim/truth, for evaluation (estimated perception)
+    send_truth: bool = True
     width: int = Field(320, ge=8)
     height: int = Field(240, ge=8)
     hfov_deg: float = 120.0

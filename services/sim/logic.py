@@ -105,19 +105,20 @@ class SimLogic(Logic):
         # Otherwise the capture time is when the image exists, after rendering.
         stamp = self.step * self.cfg.step_dt if self.cfg.mode == "lockstep" else clock.now()
         header = {"robot_id": self.robot_id, "seq": self.seq, "stamp": stamp}
+        pose = tuple(float(p) for p in obs.pose)
         frame = CameraFrame(
             **header,
             rgb=obs.rgb if self.cfg.send_rgb else None,
             depth=obs.depth,
-            instances=obs.instances,
+            instances=obs.instances if self.cfg.send_truth else None,
             intrinsics=obs.intrinsics,
             camera_height=obs.camera_height,
-            pose=tuple(float(p) for p in obs.pose),
+            pose=pose if self.cfg.send_truth else None,
             episode_id=self.episode.episode_id,
         )
         truth = SimTruth(
             **header,
-            pose=frame.pose,
+            pose=pose,
             geodesic_to_goal=d,
             initial_distance=self.initial_distance,
             shortest=self.episode.shortest_path_length,
@@ -203,10 +204,10 @@ class SimLogic(Logic):
             stamp=now,
             rgb=t.rgb[i] if self.cfg.send_rgb else None,
             depth=t.depth[i],
-            instances=t.instances[i],
+            instances=t.instances[i] if self.cfg.send_truth else None,
             intrinsics=tuple(float(x) for x in t.intrinsics),
             camera_height=t.camera_height,
-            pose=tuple(float(p) for p in t.poses[i]),
+            pose=tuple(float(p) for p in t.poses[i]) if self.cfg.send_truth else None,
             episode_id=f"replay-{t.scene_seed}",
         )
         self.seq += 1

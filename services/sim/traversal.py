@@ -3,7 +3,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -82,11 +83,10 @@ def unmapped_goal(sim: object) -> Callable[[object], str | None]:
     return why
 
 
-def imitate_teach_runs(
-    seed: int, version: int = 2, camera_heights: tuple[float | None, ...] = (None,)
-) -> tuple[object, list[Traversal]]:
-    """Scene `seed` (generator `version`) and its first imitate episode's teach run rendered
-    at each of `camera_heights` (None: the mapping camera's)."""
+@contextmanager
+def first_imitate(seed: int, version: int = 2) -> Iterator[tuple[object, object, object]]:
+    """(scene, simulator, first imitate episode) of scene `seed`; the simulator is closed on
+    leaving the block."""
     from services.sim.episodes import make_episodes
     from services.sim.geodesic import Geodesic
     from services.sim.scene import generate_scene
@@ -95,9 +95,30 @@ def imitate_teach_runs(
     scene = generate_scene(seed, version)
     sim = Simulator(scene)
     try:
-        ep = make_episodes(seed, "imitate", 1, geodesic=Geodesic(scene))[0]
+        yield scene, sim, make_episodes(seed, "imitate", 1, geodesic=Geodesic(scene))[0]
+    finally:
+        sim.close()
+
+
+def offset_poses(
+    poses: np.ndarray, rng: np.random.Generator, xy: float = 0.5, yaw_deg: float = 30.0
+) -> np.ndarray:
+    """(M, 3) poses moved up to `xy` metres in x and y and turned up to `yaw_deg`: a robot that
+    does not retrace the teach run exactly."""
+    return poses + np.column_stack(
+        [
+            rng.uniform(-xy, xy, (len(poses), 2)),
+            np.radians(rng.uniform(-yaw_deg, yaw_deg, len(poses))),
+        ]
+    )
+
+
+def imitate_teach_runs(
+    seed: int, version: int = 2, camera_heights: tuple[float | None, ...] = (None,)
+) -> tuple[object, list[Traversal]]:
+    """Scene `seed` (generator `version`) and its first imitate episode's teach run rendered
+    at each of `camera_heights` (None: the mapping camera's)."""
+    with first_imitate(seed, version) as (scene, sim, ep):
         return scene, [
             render_traversal(sim, ep.teach_route, camera_height=h) for h in camera_heights
         ]
-    finally:
-        sim.close()

@@ -288,9 +288,11 @@ class VizLogic(Logic):
 
     def _on_frame(self, f: CameraFrame, now: float) -> list[Record]:
         t, ns = f.stamp, _ns(now)
-        out = [Record(TF, scene.transforms(t, f.pose, f.camera_height), ns)]
-        if self._want(POSE):
-            out.append(Record(POSE, scene.robot_pose(t, f.pose), ns))
+        out: list[Record] = []
+        if f.pose is not None:  # a camera without truth: the pose comes from sim/truth only
+            out.append(Record(TF, scene.transforms(t, f.pose, f.camera_height), ns))
+            if self._want(POSE):
+                out.append(Record(POSE, scene.robot_pose(t, f.pose), ns))
         h, w = f.depth.shape
         if self._want(CALIBRATION):
             out.append(Record(CALIBRATION, scene.calibration(t, w, h, f.intrinsics), ns))
@@ -298,7 +300,8 @@ class VizLogic(Logic):
             fmt = self.cfg.image_format
             data = draw.encode(f.rgb, fmt, self.cfg.jpeg_quality)
             out.append(Record(CAMERA, scene.compressed(t, scene.CAMERA, data, fmt), ns))
-        self._track("odometry", f.episode_id, f.pose)
+        if f.pose is not None:
+            self._track("odometry", f.episode_id, f.pose)
         return out + self._trajectory(t, now)
 
     def _on_guidance(self, g: Guidance, now: float) -> list[Record]:

@@ -62,7 +62,7 @@ def test_video_and_depth_sequence_arrive_as_frames_and_sigterm_stops(cluster, tm
         f = got[-1]
         assert f.rgb.shape == (H, W, 3) and f.rgb.dtype == np.uint8
         assert f.depth.shape == (H, W) and f.depth.dtype == np.float32
-        assert f.instances.shape == (H, W) and not f.instances.any()
+        assert f.instances is None and f.pose is None  # no instances or poses files: no truth
         assert f.rgb[..., 0].mean() > 150 and f.rgb[..., 2].mean() < 50  # BGR -> RGB
         assert np.allclose(f.depth, 1.0 + 0.1 * f.seq, atol=1e-5)  # the aligned depth, metres
         assert f.robot_id == cluster.robot_id and f.intrinsics[2] == pytest.approx((W - 1) / 2)

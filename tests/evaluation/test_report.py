@@ -281,3 +281,23 @@ def test_trajectory_plot_real_scene(tmp_path):
     assert out.read_bytes()[:4] == b"\x89PNG" and out.stat().st_size > 20_000
     with pytest.raises(ValueError, match="record=True"):
         plot_trajectory(scene, ep, dataclasses.replace(result, trajectory=[]), tmp_path / "x.png")
+
+
+def test_learned_perception_table_golden():
+    from evaluation.report import learned_perception_table
+
+    est = {"perception": "estimated"}
+    rows = [
+        row("main", "intentreact", "imitate", ok=True, ell=10, p=20, place="gt", **est),
+        row("main", "intentreact", "imitate", ok=False, dt=5.0, place="gt", **est),
+        row("main", "robohop", "imitate", ok=False, dt=10.0, place="gt", **est),
+        row("main", "intentreact", "reverse", ok=True, place="vlad", **est),
+        row("main", "objectreact", "imitate", ok=True),  # GT perception: not in this table
+    ]
+    lines = learned_perception_table(rows)
+    body = [ln for ln in lines if ln.startswith("| ") and "Method" not in ln]
+    assert body == [
+        "| robohop (GT-PR) | 0.0 / 0.0 / 0.0 | – | – | – |",
+        "| intentreact (GT-PR) | 50.0 / 25.0 / 50.0 | – | – | – |",
+        "| intentreact (VLAD-PR) | – | – | – | 100.0 / 100.0 / 100.0 |",
+    ]

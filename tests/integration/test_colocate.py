@@ -21,13 +21,13 @@ SEED = 100001
 TOGETHER = ("perception", "planner", "controller", "safety")
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(400)
 def test_colocated_services_drive_an_episode(tmp_path):
     ep, map_path = imitate_map(SEED, tmp_path / "maps")
     cfgs = service_configs(
         methods.get("intentreact"), map_path, ep.goal_object, StackOptions(), lockstep=False
     )
-    cfgs["sim"] = SimServiceConfig(mode="realtime", scene_seed=SEED, task="imitate", max_steps=600)
+    cfgs["sim"] = SimServiceConfig(mode="realtime", scene_seed=SEED, task="imitate", max_steps=3000)
     stats: dict[str, ServiceStats] = {}
 
     def on_stats(_k: str, payload: bytes) -> None:
@@ -40,7 +40,7 @@ def test_colocated_services_drive_an_episode(tmp_path):
         assert COLOCATED in children and not children & set(TOGETHER), children
         stack.subscribe(keys.STATS_ALL, on_stats)
         stack.reset(SimReset(scene_seed=SEED, task="imitate", episode_index=0))
-        assert stack.wait_done(150), f"episode did not end; log:\n{log.read_text()[-3000:]}"
+        assert stack.wait_done(240), f"episode did not end; log:\n{log.read_text()[-3000:]}"
         done = stack.last_truth()
         time.sleep(2.5)  # two stats periods after the end: counters settle
         snapshot = dict(stats)

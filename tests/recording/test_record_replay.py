@@ -38,7 +38,7 @@ def test_payload_header_rewrite_keeps_the_arrays():
     f.robot_id = "a"
     raw = codec.encode(f)
     h = peek(raw)
-    assert (h.schema, h.version, h.seq, h.robot_id) == ("CameraFrame", "1.0", 7, "a")
+    assert (h.schema, h.version, h.seq, h.robot_id) == ("CameraFrame", "1.1", 7, "a")
     out = codec.decode(rewrite(raw, robot_id="b", stamp=5.0))
     assert (out.robot_id, out.stamp, out.seq) == ("b", 5.0, 7)
     np.testing.assert_array_equal(out.instances, f.instances)
@@ -82,7 +82,7 @@ def test_sigterm_leaves_a_finished_file_with_the_exact_payloads(cluster, tmp_pat
     assert schema.name == "CameraFrame"
     assert channel.topic == keys.full(cluster.robot_id, keys.FRAME)
     assert (
-        channel.metadata["schema"] == "CameraFrame" and channel.metadata["schema_version"] == "1.0"
+        channel.metadata["schema"] == "CameraFrame" and channel.metadata["schema_version"] == "1.1"
     )
     for _s, _c, msg in frames:
         assert msg.data == sent[msg.sequence]  # the bytes as sent

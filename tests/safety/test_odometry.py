@@ -86,3 +86,18 @@ def test_frame_mode_does_read_the_pose():
     and change what safety decides."""
     runs = _commands("frame")
     assert runs[0] != runs[1]
+
+
+def test_frames_without_a_pose_switch_the_memory_to_odometry(caplog):
+    """A camera without a pose (a real robot's, or the simulator's without truth): safety in
+    its default mode decides exactly as it does in odometry mode, and says so once."""
+    logic = SafetyLogic(SafetyConfig(max_age_s=0))
+    cmds = []
+    with caplog.at_level("WARNING", logger="intentreact.safety"):
+        for seq in range(1, 25):
+            logic.handle(keys.FRAME, _frame(seq, None), seq * 0.1)
+            out = logic.handle(keys.WAYPOINTS, _wp(seq), seq * 0.1)
+            cmds += [(round(m.v, 9), round(m.w, 9)) for _k, m in out]
+    assert cmds == _commands("odometry")[0]
+    said = [r for r in caplog.records if "obstacle memory follows odometry" in r.getMessage()]
+    assert len(said) == 1

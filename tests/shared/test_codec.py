@@ -244,6 +244,19 @@ def test_a_newer_reader_defaults_what_an_older_minor_lacks():
     assert out.instances.shape == (60, 80)
 
 
+def test_a_camera_frame_without_truth_and_a_1_0_frame_with_it():
+    depth = np.ones((4, 6), np.float32)
+    bare = codec.decode(codec.encode(m.CameraFrame(depth=depth, intrinsics=(1, 1, 3, 2))))
+    assert bare.instances is None and bare.pose is None  # 1.1: RGB + depth only
+    truth = m.CameraFrame(
+        depth=depth, instances=np.zeros((4, 6), np.int32), intrinsics=(1, 1, 3, 2), pose=(1, 2, 3)
+    )
+    older = codec.decode(_with(codec.encode(truth), schema_version=[1, 0]))
+    assert older.pose == (1, 2, 3) and older.instances.shape == (4, 6)
+    with pytest.raises(ValueError, match="instances"):
+        m.CameraFrame(depth=depth, instances=np.zeros((4, 5), np.int32), intrinsics=(1, 1, 3, 2))
+
+
 def test_unknown_fields_of_the_same_minor_are_still_refused():
     same = _with(codec.encode(m.IntentSelect(source="x")), priority=7)
     assert _kind(same) == "validation"

@@ -1,0 +1,141 @@
+"""Estimated perception, frame by frame, as the perception service runs it: robot-height
+frames (0.4 m) along each scene's first imitate route, offset from the teach poses as a robot
+that does not retrace them (up to 0.5 m and 30 deg, seeded), against the estimated map of the
+teach run (segmenter masks, RootSIFT association; version-2 textured scenes). Nothing from
+the simulator reaches the pipeline except the true position for GT-PR; the truth scores it.
+
+Prints per stage p50 / p90 ms (one thread), localisation recall@1 (within 2 m), matched
+masks per frame and their precision (a match is right when the frame mask's and the map
+node's majority GT ids agree; structure is not scored), frames with at least one match, and
+the yaw: essential-matrix acceptance, error p50 / p90, fallback rate.
+
+    .venv/bin/python bench/perception_frames.py [--seeds 900-905] [--place vlad|gt]
+        [--associate-window 1] [--min-score 3] [--no-mutual]
+
+Tune on validation scenes (< 100000); report on evaluation scenes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from evaluation.estimated_map import build_estimated_map  # noqa: E402
+from services.perception.config import PerceptionConfig  # noqa: E402
+from services.perception.estimated.mapfeatures import image_features  # noqa: E402
+from services.perception.estimated.pipeline import EstimatedPerception  # noqa: E402
+from services.perception.estimated.segmentation import Segmenter  # noqa: E402
+from services.perception.estimated.vlad import load_vocabulary  # noqa: E402
+from services.sim.traversal import (  # noqa: E402
+    first_imitate,
+    frame_poses,
+    offset_poses,
+    render_traversal,
+)
+from shared.conventions import parse_seeds  # noqa: E402
+
+
+def majority(ids: np.ndarray) -> int:
+    return int(np.bincount(ids.ravel()).argmax()) if ids.size else -1
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", default="900-905")
+    ap.add_argument("--place", choices=("vlad", "gt"), default="vlad")
+    ap.add_argument("--associate-window", type=int, default=PerceptionConfig().associate_window)
+    ap.add_argument("--min-score", type=int, default=PerceptionConfig().min_score)
+    ap.add_argument("--no-mutual", action="store_true")
+    ap.add_argument("--every", type=int, default=1, help="every n-th route pose")
+    a = ap.parse_args()
+    cv2.setNumThreads(1)
+    cfg = PerceptionConfig()
+    seg = Segmenter(cfg.segmenter)
+    vocab = load_vocabulary(cfg.vocabulary) if a.place == "vlad" else None
+    ms: dict[str, list[float]] = {}
+    near, per_frame, any_match, right, wrong, yaw_err, yaw_from = [], [], [], 0, 0, [], []
+    seeds = parse_seeds(a.seeds)
+    for seed in seeds:
+        with first_imitate(seed, 2) as (scene, sim, ep):
+            structure = set(scene.structure_ids)
+            trav = render_traversal(
+                sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object
+            )
+            rng = np.random.default_rng([seed, 11])
+            poses = offset_poses(frame_poses(ep.teach_route)[:: a.every], rng)
+            frames = [(p, sim.render(pose=p, camera_height=0.4)) for p in poses]
+        topo, _ = build_estimated_map(trav, seg)
+        pipe = EstimatedPerception(
+            topo,
+            image_features(trav.rgb),
+            seg,
+            vocab,
+            window=cfg.match_window,
+            associate_window=a.associate_window,
+            min_score=a.min_score,
+            mutual=not a.no_mutual,
+        )
+        for pose, obs in frames:
+            est = pipe(
+                obs.rgb,
+                obs.depth,
+                0.4,
+                obs.intrinsics,
+                truth_pose=pose if a.place == "gt" else None,
+            )
+            for k, v in est.ms.items():
+                ms.setdefault(k, []).append(v)
+            ms.setdefault("total", []).append(sum(est.ms.values()))
+            near.append(math.hypot(est.pose[0] - pose[0], est.pose[1] - pose[1]) <= 2.0)
+            n = 0
+            for label, nodes in zip(est.ids, est.matched, strict=True):
+                if not nodes:
+                    continue
+                n += 1
+                seen = majority(obs.instances[est.labels == label])
+                if seen in structure:
+                    continue
+                node = nodes[0]
+                mapped = majority(trav.instances[topo.node_image[node]][topo.mask(node)])
+                right, wrong = right + (seen == mapped), wrong + (seen != mapped)
+            per_frame.append(n)
+            any_match.append(n > 0)
+            yaw_from.append(est.yaw_from)
+            if est.yaw_from != "fallback":
+                d = (est.pose[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi
+                yaw_err.append(abs(math.degrees(d)))
+    print(
+        f"scenes {seeds[0]}..{seeds[-1]} ({len(seeds)}), {len(near)} robot frames, place "
+        f"{a.place}, associate window {a.associate_window}, min score {a.min_score}, "
+        f"mutual {not a.no_mutual}"
+    )
+    print("stage      |  p50 ms |  p90 ms")
+    for k, v in ms.items():
+        print(f"{k:10} | {np.percentile(v, 50):7.1f} | {np.percentile(v, 90):7.1f}")
+    print(f"localised within 2 m: {np.mean(near):.3f}")
+    print(
+        f"matched masks per frame: mean {np.mean(per_frame):.2f}; frames with a match "
+        f"{np.mean(any_match):.3f}; precision {right / max(right + wrong, 1):.3f} "
+        f"({right} right, {wrong} wrong)"
+    )
+    e = np.array(yaw_err)
+    fb = float(np.mean(np.array(yaw_from) == "fallback"))
+    if e.size:
+        print(
+            f"yaw: essential accepted {1 - fb:.3f} (fallback {fb:.3f}); error p50 "
+            f"{np.percentile(e, 50):.2f} deg, p90 {np.percentile(e, 90):.2f}, <= 5 deg "
+            f"{np.mean(e <= 5):.3f}"
+        )
+    else:
+        print(f"yaw: none accepted (fallback {fb:.3f})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,207 @@
+"""Estimated perception of one camera frame against a map, with nothing from the simulator:
+segment (the trained network) -> RootSIFT -> localise (VLAD-PR, or GT-PR from a pose the
+caller supplies for evaluation) -> associate the frame's masks with the map nodes of the
+localised image and its neighbours -> yaw from the essential matrix, else the fallback.
+
+A frame mask matched to a node is matched to every node of that node's object (the map's
+zero-weight components) within `window` images of the localised one, as the GT matcher
+does with instance ids."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from services.perception.estimated.association import associate_masks
+from services.perception.estimated.features import (
+    Features,
+    extract_rootsift,
+    matched_points,
+    verified_matches,
+)
+from services.perception.estimated.mapfeatures import CONTRAST
+from services.perception.estimated.vlad import PlaceIndex, Vocabulary
+from services.perception.estimated.yaw import (
+    YawOffsetCalibrator,
+    estimate_yaw,
+    mask_bearing,
+    predicted_bearing,
+    wrap_angle,
+)
+from services.perception.localize import nearest_image
+from shared.topomap import TopoMap
+
+Segment = Callable[[np.ndarray, np.ndarray, float, tuple], np.ndarray]
+
+
+@dataclass
+class FrameEstimate:
+    labels: np.ndarray  # (H, W) int32 the frame's masks, 0 = none
+    ids: list[int]  # nonzero labels
+    matched: list[list[int]]  # per label, its map nodes
+    localized: int  # map image, -1 without a map
+    pose: tuple[float, float, float]  # localised image position + estimated yaw
+    yaw_from: str  # "essential" | "rotation" | "plane" | "fallback" | "none"
+    inliers: int  # verified matches with the localised image
+    ms: dict[str, float] = field(default_factory=dict)  # per stage
+
+
+class EstimatedPerception:
+    """Per-map state: the map images' features and VLAD index, their label images (node + 1),
+    and the yaw fallback's calibration."""
+
+    def __init__(
+        self,
+        topo: TopoMap,
+        map_features: Sequence[Features],
+        segment: Segment,
+        vocabulary: Vocabulary | None,
+        window: int = 10,
+        associate_window: int = 1,
+        min_score: int = 2,
+        min_inliers: int = 15,
+        mutual: bool = True,
+    ) -> None:
+        if len(map_features) != topo.num_images:
+            raise ValueError(
+                f"{len(map_features)} feature sets for a map of {topo.num_images} images"
+            )
+        self.topo = topo
+        self.features = list(map_features)
+        self.segment = segment
+        self.window = window
+        self.associate_window = associate_window
+        self.min_score = min_score
+        self.min_inliers = min_inliers
+        self.mutual = mutual
+        self.index: PlaceIndex | None = None
+        if vocabulary is not None:
+            self.index = PlaceIndex(vocabulary, topo.intrinsics)
+            for f in self.features:
+                self.index.add(f)
+        self._labels: dict[int, np.ndarray] = {}
+        self.calibrator = YawOffsetCalibrator()
+        self.counts: dict[str, int] = {}
+
+    def map_labels(self, image: int) -> np.ndarray:
+        """(H, W) int32 label image of one map image: node id + 1 under each node's mask."""
+        if image not in self._labels:
+            out = np.zeros(self.topo.image_shape, np.int32)
+            for n in self.topo.nodes_of_image(image):
+                out[self.topo.mask(int(n))] = int(n) + 1
+            self._labels[image] = out
+        return self._labels[image]
+
+    def localize(self, feats: Features, truth_pose: Sequence[float] | None) -> int:
+        if truth_pose is not None:  # GT-PR: the nearest map image by position
+            return nearest_image(self.topo.image_poses, truth_pose, heading_weight=0.0)
+        if self.index is None:
+            raise ValueError("no place recognition: give a vocabulary or a truth pose (GT-PR)")
+        return self.index.query(feats).best
+
+    def __call__(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        camera_height: float,
+        intrinsics: tuple[float, float, float, float],
+        truth_pose: Sequence[float] | None = None,
+        subgoal: int = -1,
+    ) -> FrameEstimate:
+        """`truth_pose`: GT-PR localisation (evaluation only). `subgoal`: the planner's current
+        subgoal node, whose observed bearing calibrates the yaw fallback."""
+        ms: dict[str, float] = {}
+        t = time.perf_counter()
+
+        def lap(name: str) -> None:
+            nonlocal t
+            now = time.perf_counter()
+            ms[name] = (now - t) * 1e3
+            t = now
+
+        labels = np.asarray(self.segment(rgb, depth, camera_height, intrinsics), np.int32)
+        lap("segment")
+        feats = extract_rootsift(rgb, contrast_threshold=CONTRAST)
+        lap("features")
+        loc = self.localize(feats, truth_pose)
+        lap("localize")
+        ids = [int(i) for i in np.unique(labels) if i != 0]
+        node_of: dict[int, int] = {}  # frame label -> best map node
+        best_score: dict[int, int] = {}
+        yaw_pts: tuple[np.ndarray, np.ndarray] | None = None
+        lo, hi = (
+            max(0, loc - self.associate_window),
+            min(self.topo.num_images, loc + 1 + self.associate_window),
+        )
+        for m in range(lo, hi):
+            pairs, ver = verified_matches(self.features[m], feats, intrinsics)
+            good = pairs[ver.inliers] if len(pairs) else pairs
+            if len(good) < self.min_inliers:
+                continue
+            pm, pf = matched_points(self.features[m], feats, good)
+            if m == loc:
+                yaw_pts = matched_points(self.features[m], feats, pairs)
+            for a in associate_masks(
+                self.map_labels(m), labels, pm, pf, self.min_score, self.mutual
+            ):
+                if a.score > best_score.get(a.label_b, 0):
+                    node_of[a.label_b], best_score[a.label_b] = a.label_a - 1, a.score
+        lap("associate")
+        matched = [self._object_nodes(node_of[i], loc) if i in node_of else [] for i in ids]
+        image_yaw = float(self.topo.image_poses[loc, 2])
+        x, y = (float(v) for v in self.topo.image_poses[loc, :2])
+        est = None
+        if yaw_pts is not None:
+            est = estimate_yaw(yaw_pts[0], yaw_pts[1], intrinsics, self.min_inliers)
+        if est is not None and est.accepted:
+            yaw, yaw_from = wrap_angle(image_yaw + est.yaw), est.method
+        else:
+            yaw_from = "fallback"
+            self._calibrate(labels, node_of, subgoal, (x, y), image_yaw, intrinsics)
+            yaw = self.calibrator.corrected(image_yaw)
+        lap("yaw")
+        self.counts[yaw_from] = self.counts.get(yaw_from, 0) + 1
+        return FrameEstimate(
+            labels,
+            ids,
+            matched,
+            loc,
+            (x, y, yaw),
+            yaw_from,
+            est.inliers if est is not None else 0,
+            ms,
+        )
+
+    def _object_nodes(self, node: int, loc: int) -> list[int]:
+        obj = self.topo.node_instance[node]
+        nodes = np.flatnonzero(self.topo.node_instance == obj)
+        near = nodes[np.abs(self.topo.node_image[nodes] - loc) <= self.window]
+        return sorted({int(n) for n in near} | {node})
+
+    def _calibrate(
+        self,
+        labels: np.ndarray,
+        node_of: dict[int, int],
+        subgoal: int,
+        xy: tuple[float, float],
+        yaw: float,
+        intrinsics: tuple[float, float, float, float],
+    ) -> None:
+        """The paper's fallback: the frame mask matched to the planner's subgoal object is
+        seen at some bearing; the map predicts another from the uncorrected pose; their
+        difference is the yaw error the calibrator tracks."""
+        if subgoal < 0 or subgoal >= self.topo.num_nodes:
+            return
+        obj = self.topo.node_instance[subgoal]
+        for label, node in node_of.items():
+            if self.topo.node_instance[node] == obj:
+                observed = mask_bearing(labels == label, intrinsics)
+                if observed is not None:
+                    target = self.topo.node_point[subgoal]
+                    self.calibrator.update(
+                        observed, predicted_bearing(xy, yaw, (target[0], target[1]))
+                    )
+                return

@@ -1,0 +1,149 @@
+"""Estimated perception logic: CameraFrame (RGB + depth, no truth) -> PerceptionObjects.
+Pure (no Zenoh); the same messages as GT perception, so nothing downstream changes.
+
+Inputs: camera/frame (latest), goal (fifo; a Goal with `map_path` switches the map),
+planner/guidance (latest: its subgoal calibrates the yaw fallback) and, for GT-PR only,
+sim/truth (latest: the true position to localise by). Without a usable map it publishes the
+objects with no matches and localized_image -1, as GT perception does."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from services.perception.config import PerceptionConfig
+from services.perception.estimated.mapfeatures import load_map_features
+from services.perception.estimated.pipeline import EstimatedPerception
+from services.perception.estimated.segmentation import Segmenter
+from services.perception.estimated.vlad import load_vocabulary
+from services.perception.logic import MapLogic
+from services.perception.matching import downsample_nearest
+from shared import keys
+from shared.conventions import COSTMAP_SHAPE
+from shared.mapfile import load_map
+from shared.messages import CameraFrame, Goal, Guidance, Message, PerceptionObjects, SimTruth
+from shared.service import Reject
+from shared.topomap import MapError
+
+log = logging.getLogger("intentreact.perception")
+
+
+class EstimatedPerceptionLogic(MapLogic):
+    outputs = {keys.OBJECTS: PerceptionObjects}
+
+    def __init__(self, cfg: PerceptionConfig) -> None:
+        self.cfg = cfg
+        self.inputs = {
+            keys.FRAME: (CameraFrame, "latest"),
+            keys.GOAL: (Goal, "fifo"),
+            keys.GUIDANCE: (Guidance, "latest"),
+        }
+        if cfg.place == "gt":
+            self.inputs[keys.SIM_TRUTH] = (SimTruth, "latest")
+        # loaded once: a missing file is a configuration error, named at start
+        self.segmenter = Segmenter(cfg.segmenter)
+        self.vocabulary = load_vocabulary(cfg.vocabulary) if cfg.place == "vlad" else None
+        self.pipeline: EstimatedPerception | None = None
+        self.map_path: str | None = None
+        self.last_error = ""
+        self.truth: SimTruth | None = None
+        self.subgoal = -1
+        self.stage_ms: dict[str, float] = {}
+        if cfg.map_path:
+            self.use_map(cfg.map_path)
+
+    def use_map(self, path: str) -> bool:
+        self.map_path = path
+        try:
+            topo = load_map(path)
+            feats = load_map_features(path, topo.num_images)
+        except MapError as e:
+            self.pipeline, self.last_error = None, str(e)
+            log.error("service=perception map_error=%s", e)
+            return False
+        self.pipeline = EstimatedPerception(
+            topo,
+            feats,
+            self.segmenter,
+            self.vocabulary,
+            window=self.cfg.match_window,
+            associate_window=self.cfg.associate_window,
+            min_score=self.cfg.min_score,
+        )
+        self.last_error = ""
+        log.info(
+            "service=perception mode=estimated place=%s map=%s nodes=%d images=%d",
+            self.cfg.place,
+            path,
+            topo.num_nodes,
+            topo.num_images,
+        )
+        return True
+
+    def handle(self, key: str, msg: Message, now: float) -> list[tuple[str, Message]]:
+        if key == keys.GOAL:
+            assert isinstance(msg, Goal)
+            return self.on_goal(msg)
+        if key == keys.GUIDANCE:
+            assert isinstance(msg, Guidance)
+            self.subgoal = msg.subgoal_node
+            return []
+        if key == keys.SIM_TRUTH:
+            assert isinstance(msg, SimTruth)
+            self.truth = msg
+            return []
+        assert isinstance(msg, CameraFrame)
+        if msg.rgb is None:
+            raise Reject("no_rgb", "estimated perception needs colour frames (IR_SIM_SEND_RGB)")
+        return [(keys.OBJECTS, self.objects(msg))]
+
+    def objects(self, frame: CameraFrame) -> PerceptionObjects:
+        if self.pipeline is None:
+            labels = self.segmenter(frame.rgb, frame.depth, frame.camera_height, frame.intrinsics)
+            small = downsample_nearest(labels.astype(np.int32), COSTMAP_SHAPE)
+            ids = [int(i) for i in np.unique(small) if i != 0]
+            return PerceptionObjects(
+                **frame.header(),
+                instances=small,
+                instance_ids=ids,
+                matched_nodes=[[] for _ in ids],
+            )
+        truth_pose = None
+        if self.cfg.place == "gt":
+            if self.truth is None:
+                raise Reject("no_truth", "GT-PR localises by sim/truth; none has arrived yet")
+            truth_pose = self.truth.pose
+        est = self.pipeline(
+            frame.rgb,
+            frame.depth,
+            frame.camera_height,
+            frame.intrinsics,
+            truth_pose=truth_pose,
+            subgoal=self.subgoal,
+        )
+        self.stage_ms = est.ms
+        small = downsample_nearest(est.labels, COSTMAP_SHAPE)
+        # a small mask can vanish at costmap size: keep the ids that are still there
+        present = set(np.unique(small).tolist())
+        keep = [j for j, i in enumerate(est.ids) if i in present]
+        return PerceptionObjects(
+            **frame.header(),
+            instances=small.astype(np.int32),
+            instance_ids=[est.ids[j] for j in keep],
+            matched_nodes=[est.matched[j] for j in keep],
+            pose=est.pose,
+            localized_image=est.localized,
+            localized_images=[est.localized] if est.localized >= 0 else [],
+        )
+
+    def stats_extra(self) -> dict:
+        return {
+            "mode": "estimated",
+            "place": self.cfg.place,
+            "map": self.map_path or "",
+            "nodes": self.pipeline.topo.num_nodes if self.pipeline else 0,
+            "error": self.last_error,
+            "yaw_from": dict(self.pipeline.counts) if self.pipeline else {},
+            "stage_ms": {k: round(v, 1) for k, v in self.stage_ms.items()},
+        }

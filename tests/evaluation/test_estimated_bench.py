@@ -1,0 +1,63 @@
+"""The benchmark with estimated perception (the paper's learned-perception table): episodes
+run in lock-step with frames that carry no truth, on maps built by the segmenter with their
+feature files, rows say which perception and localiser made them, and a results file of one
+perception is never resumed by another."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from evaluation.bench import BenchOptions, _Worker, done_keys, run_job
+from evaluation.experiments import Job
+from services.perception.estimated.mapfeatures import features_path
+
+SEED = 900  # a validation scene: the smoke runs the estimated pipeline, it scores nothing
+
+
+@pytest.fixture(scope="module")
+def worker():
+    return _Worker(scene_version=2)
+
+
+@pytest.mark.parametrize("place", ["gt", "vlad"])
+def test_estimated_episodes_drive_on_estimated_maps(worker, tmp_path, monkeypatch, place):
+    monkeypatch.setattr("evaluation.bench._W", worker)
+    opts = BenchOptions(
+        out_dir=tmp_path, scene_version=2, max_steps=40, perception="estimated", place=place
+    )
+    row = run_job(Job("main", "intentreact", SEED, "imitate"), opts)
+    assert "error" not in row, row
+    assert row["perception"] == "estimated" and row["place"] == place
+    assert row["steps"] == 40 or row["success"], row
+    assert row["travelled"] > 0.5, row  # it drove
+    (map_path,) = (tmp_path / "maps").glob("est-v2-*.irmap")
+    assert features_path(map_path).is_file()
+    goal = int(map_path.with_name(map_path.name + ".goal").read_text())
+    assert goal > 0
+
+
+def test_rows_of_another_perception_are_not_resumed(tmp_path):
+    results = tmp_path / "results.jsonl"
+    row = {
+        "key": "k",
+        "scene_version": 2,
+        "localize": "position",
+        "perception": "estimated",
+        "place": "vlad",
+    }
+    results.write_text(json.dumps(row) + "\n")
+    est = BenchOptions(out_dir=tmp_path, scene_version=2, perception="estimated", place="vlad")
+    assert done_keys(results, est) == {"k"}
+    with pytest.raises(SystemExit, match="perception estimated"):
+        done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2))
+    with pytest.raises(SystemExit, match="place vlad"):
+        done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2, perception="estimated"))
+
+
+def test_estimated_perception_is_refused_where_it_cannot_run(tmp_path):
+    with pytest.raises(ValueError, match="version-2"):
+        BenchOptions(out_dir=tmp_path, scene_version=1, perception="estimated")
+    with pytest.raises(ValueError, match="place='x'"):
+        BenchOptions(out_dir=tmp_path, scene_version=2, perception="estimated", place="x")

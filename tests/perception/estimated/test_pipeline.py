@@ -1,0 +1,164 @@
+"""Estimated perception of robot-height frames against an estimated map of the teach run,
+with no truth read at run time: the localised image is near the robot, masks associated to
+map nodes are the right objects (scored against the simulator's ids afterwards), accepted
+yaws are close, and the logic turns a frame without ids or pose into the usual objects."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from evaluation.estimated_map import build_estimated_map, goal_in_estimated_map, object_ids
+from services.perception.config import PerceptionConfig
+from services.perception.estimated.mapfeatures import (
+    features_path,
+    image_features,
+    load_map_features,
+    save_map_features,
+)
+from services.perception.estimated.pipeline import EstimatedPerception
+from services.perception.estimated.segmentation import Segmenter
+from services.perception.estimated.vlad import load_vocabulary
+from services.perception.estimated_logic import EstimatedPerceptionLogic
+from services.perception.logic import PerceptionLogic
+from services.sim.episodes import make_episodes
+from services.sim.geodesic import Geodesic
+from services.sim.scene import generate_scene
+from services.sim.traversal import frame_poses, render_traversal
+from services.sim.world import Simulator
+from shared import keys
+from shared.mapfile import save_map
+from shared.messages import CameraFrame, Goal, PerceptionObjects
+from shared.service import Reject
+from shared.topomap import MapError
+
+SEED = 900  # a validation scene (version 2, textured)
+OFFSET = np.array([0.2, -0.1, 0.3])  # the robot off the teach poses: 0.22 m and 17 deg
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    cfg = PerceptionConfig()
+    seg = Segmenter(cfg.segmenter)
+    scene = generate_scene(SEED, 2)
+    sim = Simulator(scene)
+    try:
+        ep = make_episodes(SEED, "imitate", 1, geodesic=Geodesic(scene))[0]
+        trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
+        poses = frame_poses(ep.teach_route)[::2] + OFFSET
+        frames = [(p, sim.render(pose=p, camera_height=0.4)) for p in poses]
+    finally:
+        sim.close()
+    topo, _ = build_estimated_map(trav, seg)
+    feats = image_features(trav.rgb)
+    path = save_map(topo, tmp_path_factory.mktemp("map") / "est.irmap")
+    save_map_features(feats, path)
+    return {
+        "cfg": cfg,
+        "seg": seg,
+        "trav": trav,
+        "ep": ep,
+        "topo": topo,
+        "feats": feats,
+        "frames": frames,
+        "path": path,
+        "scene": scene,
+    }
+
+
+def test_map_features_round_trip_and_name_the_fix(world, tmp_path):
+    back = load_map_features(world["path"], world["topo"].num_images)
+    assert len(back) == world["topo"].num_images
+    for a, b in zip(world["feats"], back, strict=True):
+        assert np.array_equal(a.keypoints, b.keypoints)
+        assert np.allclose(a.descriptors, b.descriptors, atol=1e-3)
+    with pytest.raises(MapError, match="features of .* for a map of 3 images"):
+        load_map_features(world["path"], 3)
+    with pytest.raises(MapError, match="--perception estimated"):
+        load_map_features(tmp_path / "none.irmap", 1)
+    assert features_path("a/b.irmap").name == "b.irmap.features.npz"
+
+
+def test_objects_are_the_zero_weight_components(world):
+    topo = world["topo"]
+    zero = topo.edge_weight == 0
+    assert zero.sum() > 0
+    ids = object_ids(topo)
+    assert np.array_equal(ids, topo.node_instance)
+    assert np.all(ids[topo.edge_src[zero]] == ids[topo.edge_dst[zero]])
+    assert ids.min() == 1 and len(np.unique(ids)) < topo.num_nodes  # some nodes were joined
+    goal = goal_in_estimated_map(topo, world["trav"].instances, world["ep"].goal_object)
+    nodes = topo.nodes_of_object(goal)
+    assert nodes.size >= 1
+    gt = world["trav"].instances
+    hit = [(gt[topo.node_image[n]][topo.mask(n)] == world["ep"].goal_object).mean() for n in nodes]
+    assert max(hit) > 0.5, hit  # the goal's estimated object is mostly the true goal
+    assert goal_in_estimated_map(topo, gt, 10**6) == -1
+
+
+@pytest.mark.parametrize("place", ["gt", "vlad"])
+def test_frames_are_localised_associated_and_turned(world, place):
+    vocab = load_vocabulary(world["cfg"].vocabulary) if place == "vlad" else None
+    p = EstimatedPerception(world["topo"], world["feats"], world["seg"], vocab)
+    topo, trav, scene = world["topo"], world["trav"], world["scene"]
+    structure = list(scene.structure_ids)
+    near, right, wrong, yaw_err = [], 0, 0, []
+    for pose, obs in world["frames"]:
+        est = p(obs.rgb, obs.depth, 0.4, obs.intrinsics, truth_pose=pose if place == "gt" else None)
+        assert est.labels.shape == obs.depth.shape and len(est.matched) == len(est.ids)
+        near.append(math.hypot(est.pose[0] - pose[0], est.pose[1] - pose[1]) <= 2.0)
+        for label, nodes in zip(est.ids, est.matched, strict=True):
+            if not nodes:
+                continue
+            seen = np.bincount(obs.instances[est.labels == label]).argmax()
+            n = nodes[0]
+            mapped = np.bincount(trav.instances[topo.node_image[n]][topo.mask(n)]).argmax()
+            if seen in structure:
+                continue
+            right, wrong = right + (seen == mapped), wrong + (seen != mapped)
+        if est.yaw_from != "fallback":
+            d = (est.pose[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi
+            yaw_err.append(abs(math.degrees(d)))
+    # measured on this scene: 11 of 11 within 2 m (both localisers); 16 masks associated, 14
+    # right (GT-PR) and 13 (VLAD-PR); 4-5 accepted yaws, within 1 deg but one of 11 deg
+    assert np.mean(near) >= 0.8, near
+    assert right >= 8 and right / (right + wrong) >= 0.7, (right, wrong)
+    assert len(yaw_err) >= 2 and np.median(yaw_err) <= 3.0, yaw_err
+    assert sum(p.counts.values()) == len(world["frames"])
+
+
+def _no_truth_frame(obs, seq: int = 0) -> CameraFrame:
+    return CameraFrame(
+        seq=seq, stamp=0.25 * seq, rgb=obs.rgb, depth=obs.depth, intrinsics=obs.intrinsics
+    )
+
+
+def test_the_logic_publishes_objects_from_a_frame_without_truth(world):
+    logic = EstimatedPerceptionLogic(
+        PerceptionConfig(mode="estimated", map_path=str(world["path"]), max_age_s=0)
+    )
+    ((key, out),) = logic.handle(keys.FRAME, _no_truth_frame(world["frames"][3][1]), 0.0)
+    assert key == keys.OBJECTS and isinstance(out, PerceptionObjects)
+    assert out.localized_image >= 0 and out.instances.shape == (60, 80)
+    assert out.pose[:2] == tuple(world["topo"].image_poses[out.localized_image, :2])
+    assert set(out.instance_ids) <= set(np.unique(out.instances).tolist())
+    assert logic.stats_extra()["stage_ms"]["segment"] > 0
+
+
+def test_without_the_feature_file_it_says_so_and_matches_nothing(world, tmp_path):
+    bare = save_map(world["topo"], tmp_path / "bare.irmap")
+    logic = EstimatedPerceptionLogic(PerceptionConfig(mode="estimated", max_age_s=0))
+    logic.handle(keys.GOAL, Goal(object_id=1, map_path=str(bare)), 0.0)
+    assert "--perception estimated" in logic.stats_extra()["error"]
+    ((_, out),) = logic.handle(keys.FRAME, _no_truth_frame(world["frames"][0][1]), 0.0)
+    assert out.localized_image == -1 and all(m == [] for m in out.matched_nodes)
+    assert out.instance_ids  # the masks are still there, for the controller and the viewer
+
+
+def test_gt_perception_refuses_a_frame_without_truth(world):
+    logic = PerceptionLogic(PerceptionConfig(max_age_s=0))
+    with pytest.raises(Reject, match="IR_PERCEPTION_MODE=estimated") as e:
+        logic.handle(keys.FRAME, _no_truth_frame(world["frames"][0][1]), 0.0)
+    assert e.value.reason == "no_truth"
