@@ -83,6 +83,7 @@ def main() -> None:
             mutual=not a.no_mutual,
         )
         for pose, obs in frames:
+            pipe.reset()  # independent frames: no yaw carried by odometry from the previous
             est = pipe(
                 obs.rgb,
                 obs.depth,

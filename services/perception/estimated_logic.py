@@ -22,7 +22,15 @@ from services.perception.matching import downsample_nearest
 from shared import keys
 from shared.conventions import COSTMAP_SHAPE
 from shared.mapfile import load_map
-from shared.messages import CameraFrame, Goal, Guidance, Message, PerceptionObjects, SimTruth
+from shared.messages import (
+    CameraFrame,
+    Goal,
+    Guidance,
+    Message,
+    PerceptionObjects,
+    SimTruth,
+    VelocityCommand,
+)
 from shared.service import Reject
 from shared.topomap import MapError
 
@@ -38,6 +46,7 @@ class EstimatedPerceptionLogic(MapLogic):
             keys.FRAME: (CameraFrame, "latest"),
             keys.GOAL: (Goal, "fifo"),
             keys.GUIDANCE: (Guidance, "latest"),
+            keys.CMD: (VelocityCommand, "latest"),  # its turn rate carries the yaw
         }
         if cfg.place == "gt":
             self.inputs[keys.SIM_TRUTH] = (SimTruth, "latest")
@@ -49,6 +58,8 @@ class EstimatedPerceptionLogic(MapLogic):
         self.last_error = ""
         self.truth: SimTruth | None = None
         self.subgoal = -1
+        self._w = 0.0  # the latest commanded turn rate, rad/s
+        self._last: tuple[str, float] | None = None  # (episode, stamp) of the previous frame
         self.stage_ms: dict[str, float] = {}
         if cfg.map_path:
             self.use_map(cfg.map_path)
@@ -93,6 +104,10 @@ class EstimatedPerceptionLogic(MapLogic):
             assert isinstance(msg, SimTruth)
             self.truth = msg
             return []
+        if key == keys.CMD:
+            assert isinstance(msg, VelocityCommand)
+            self._w = float(msg.w)
+            return []
         assert isinstance(msg, CameraFrame)
         if msg.rgb is None:
             raise Reject("no_rgb", "estimated perception needs colour frames (IR_SIM_SEND_RGB)")
@@ -114,6 +129,12 @@ class EstimatedPerceptionLogic(MapLogic):
             if self.truth is None:
                 raise Reject("no_truth", "GT-PR localises by sim/truth; none has arrived yet")
             truth_pose = self.truth.pose
+        turned = 0.0
+        if self._last is None or self._last[0] != frame.episode_id or frame.stamp < self._last[1]:
+            self.pipeline.reset()  # a new episode (or time went back): nothing to carry
+        else:
+            turned = self._w * min(frame.stamp - self._last[1], 1.0)
+        self._last = (frame.episode_id, frame.stamp)
         est = self.pipeline(
             frame.rgb,
             frame.depth,
@@ -121,6 +142,7 @@ class EstimatedPerceptionLogic(MapLogic):
             frame.intrinsics,
             truth_pose=truth_pose,
             subgoal=self.subgoal,
+            turned=turned,
         )
         self.stage_ms = est.ms
         small = downsample_nearest(est.labels, COSTMAP_SHAPE)

@@ -3,6 +3,7 @@ sub-goal node, the 2-hop node and the intent angle. Pure numpy, no messages."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -61,6 +62,8 @@ def frame_guidance(
     outlier: float,
     bias: float = 0.0,
     widen: int = 3,
+    target: Literal["node", "route"] = "node",
+    lookahead: float = 1.0,
 ) -> FrameGuidance:
     """Guidance for one frame. When no matched node reaches the goal (the Opposite task: the
     camera sees nothing the teach run saw), n_sub comes from the nodes of the localised map
@@ -81,10 +84,44 @@ def frame_guidance(
 
     nxt = plan.two_hop(sub)
     # At a goal node there is no strictly closer node: point at the goal node itself.
-    target = nxt if nxt != NO_NODE else sub
-    x, y = topo.node_point[target, :2]
+    aim = nxt if nxt != NO_NODE else sub
+    x, y = topo.node_point[aim, :2]
+    if target == "route":
+        x, y = route_point(topo, localized_images, pose, (float(x), float(y)), lookahead)
     angle = wrap_angle(bearing(pose, float(x), float(y)) + bias)
     return FrameGuidance(distances, sub, nxt, angle, True, source, float(plan.distance[sub]))
+
+
+def route_point(
+    topo: TopoMap,
+    localized_images: Sequence[int],
+    pose: tuple[float, float, float],
+    aim: tuple[float, float],
+    lookahead: float,
+    window: int = 10,
+) -> tuple[float, float]:
+    """`aim` (the 2-hop node's point) moved onto the teach run: among the map images within
+    `window` of the localised one whose camera stood between `lookahead` and 3 * `lookahead`
+    from the robot and nearer `aim` than the robot is, the one nearest `aim`. The teach run drove there, so a
+    straight line to it goes through the door the route took rather than through the wall
+    between the robot and the node. `aim` itself when no image qualifies."""
+    locs = [i for i in localized_images if 0 <= i < topo.num_images]
+    if not locs:
+        return aim
+    idx = np.arange(max(0, locs[0] - window), min(topo.num_images, locs[0] + window + 1))
+    xy = topo.image_poses[idx, :2]
+    r = np.hypot(xy[:, 0] - pose[0], xy[:, 1] - pose[1])
+    gap = np.hypot(xy[:, 0] - aim[0], xy[:, 1] - aim[1])
+    # only positions that bring the robot nearer the node: never a step back along the route
+    ok = (
+        (r >= lookahead)
+        & (r <= 3 * lookahead)
+        & (gap < math.hypot(aim[0] - pose[0], aim[1] - pose[1]))
+    )
+    if not ok.any():
+        return aim
+    x, y = xy[ok][int(np.argmin(gap[ok]))]
+    return float(x), float(y)
 
 
 def goal_direction(topo: TopoMap, plan: Plan, pose: tuple[float, float, float]) -> float:

@@ -155,6 +155,8 @@ class PlannerLogic(Logic):
             self.cfg.outlier,
             self.bias,
             self.cfg.localized_widen,
+            target=self.cfg.intent_target,
+            lookahead=self.cfg.route_lookahead_m,
         )
         guidance = Guidance(
             **obj.header(),

@@ -236,3 +236,30 @@ def test_matched_node_out_of_range_is_ignored(topo, map_file):
     obj.matched_nodes[0] = [10**6]
     g = by_key(lg.handle(keys.OBJECTS, obj, now=0))[keys.GUIDANCE]
     assert g.distances[0] == lg.cfg.outlier and g.intent_valid
+
+
+def test_route_intent_moves_the_two_hop_point_onto_the_teach_run(topo):
+    """intent_target="route": the bearing to the teach camera position, 1-3 lookaheads away
+    and within the window of the localised image, nearest the 2-hop node and nearer it than
+    the robot; the node itself when no such position exists."""
+    plan = plan_to_object(topo, GOAL)
+    obj = objects_msg(topo, 2)
+    node = frame_guidance(topo, plan, obj.matched_nodes, [2], obj.pose, 1e3)
+    g = frame_guidance(
+        topo, plan, obj.matched_nodes, [2], obj.pose, 1e3, target="route", lookahead=1.0
+    )
+    aim = topo.node_point[node.next_node, :2]
+    xy = topo.image_poses[:, :2]
+    r = np.hypot(*(xy - np.asarray(obj.pose[:2])).T)
+    gap = np.hypot(*(xy - aim).T)
+    robot_gap = np.hypot(*(aim - np.asarray(obj.pose[:2])))
+    ring = [i for i in range(min(13, topo.num_images)) if 1 <= r[i] <= 3 and gap[i] < robot_gap]
+    want = min(ring, key=lambda i: gap[i])
+    assert want > 2  # ahead, down the corridor
+    assert g.angle == pytest.approx(bearing(obj.pose, *xy[want]))
+    assert g.angle != pytest.approx(node.angle)  # the control: the paper's target differs
+    # no teach position that far: the 2-hop node, as the paper's intent
+    near = frame_guidance(
+        topo, plan, obj.matched_nodes, [2], obj.pose, 1e3, target="route", lookahead=1e6
+    )
+    assert near.angle == pytest.approx(node.angle)

@@ -44,7 +44,7 @@ class FrameEstimate:
     matched: list[list[int]]  # per label, its map nodes
     localized: int  # map image, -1 without a map
     pose: tuple[float, float, float]  # localised image position + estimated yaw
-    yaw_from: str  # "essential" | "rotation" | "plane" | "fallback" | "none"
+    yaw_from: str  # "essential" | "rotation" | "plane" | "odometry" | "fallback"
     inliers: int  # verified matches with the localised image
     ms: dict[str, float] = field(default_factory=dict)  # per stage
 
@@ -84,7 +84,13 @@ class EstimatedPerception:
                 self.index.add(f)
         self._labels: dict[int, np.ndarray] = {}
         self.calibrator = YawOffsetCalibrator()
+        self._yaw: float | None = None  # the last yaw, carried by odometry between estimates
         self.counts: dict[str, int] = {}
+
+    def reset(self) -> None:
+        """A new episode: no yaw to carry, a fresh calibration."""
+        self._yaw = None
+        self.calibrator = YawOffsetCalibrator()
 
     def map_labels(self, image: int) -> np.ndarray:
         """(H, W) int32 label image of one map image: node id + 1 under each node's mask."""
@@ -110,9 +116,11 @@ class EstimatedPerception:
         intrinsics: tuple[float, float, float, float],
         truth_pose: Sequence[float] | None = None,
         subgoal: int = -1,
+        turned: float = 0.0,
     ) -> FrameEstimate:
         """`truth_pose`: GT-PR localisation (evaluation only). `subgoal`: the planner's current
-        subgoal node, whose observed bearing calibrates the yaw fallback."""
+        subgoal node, whose observed bearing calibrates the yaw fallback. `turned`: radians
+        the robot turned since the previous frame (odometry of the commands)."""
         ms: dict[str, float] = {}
         t = time.perf_counter()
 
@@ -156,12 +164,18 @@ class EstimatedPerception:
         est = None
         if yaw_pts is not None:
             est = estimate_yaw(yaw_pts[0], yaw_pts[1], intrinsics, self.min_inliers)
+        if self._yaw is not None:
+            self._yaw = wrap_angle(self._yaw + turned)
         if est is not None and est.accepted:
             yaw, yaw_from = wrap_angle(image_yaw + est.yaw), est.method
-        else:
+        elif self._yaw is not None:  # the last estimate, turned by what was commanded since
+            yaw, yaw_from = self._yaw, "odometry"
+        else:  # none yet: the paper's fallback, the image's yaw calibrated by the subgoal
             yaw_from = "fallback"
             self._calibrate(labels, node_of, subgoal, (x, y), image_yaw, intrinsics)
             yaw = self.calibrator.corrected(image_yaw)
+        if yaw_from != "fallback":
+            self._yaw = yaw
         lap("yaw")
         self.counts[yaw_from] = self.counts.get(yaw_from, 0) + 1
         return FrameEstimate(

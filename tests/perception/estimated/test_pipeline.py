@@ -106,6 +106,7 @@ def test_frames_are_localised_associated_and_turned(world, place):
     structure = list(scene.structure_ids)
     near, right, wrong, yaw_err = [], 0, 0, []
     for pose, obs in world["frames"]:
+        p.reset()  # independent frames: no yaw carried from one to the next
         est = p(obs.rgb, obs.depth, 0.4, obs.intrinsics, truth_pose=pose if place == "gt" else None)
         assert est.labels.shape == obs.depth.shape and len(est.matched) == len(est.ids)
         near.append(math.hypot(est.pose[0] - pose[0], est.pose[1] - pose[1]) <= 2.0)
@@ -162,3 +163,48 @@ def test_gt_perception_refuses_a_frame_without_truth(world):
     with pytest.raises(Reject, match="IR_PERCEPTION_MODE=estimated") as e:
         logic.handle(keys.FRAME, _no_truth_frame(world["frames"][0][1]), 0.0)
     assert e.value.reason == "no_truth"
+
+
+def test_between_estimates_the_yaw_is_carried_by_odometry(world):
+    """A rejected essential matrix: the last yaw turned by what was commanded since, not the
+    map image's yaw; before any estimate, the paper's fallback (the image's yaw)."""
+    vocab = load_vocabulary(world["cfg"].vocabulary)
+    p = EstimatedPerception(world["topo"], world["feats"], world["seg"], vocab)
+    for _pose, obs in world["frames"]:  # the first frame whose yaw the essential matrix gives
+        p.reset()
+        first = p(obs.rgb, obs.depth, 0.4, obs.intrinsics)
+        if first.yaw_from not in ("fallback", "odometry"):
+            break
+    assert first.yaw_from not in ("fallback", "odometry")
+    black = np.zeros_like(obs.rgb)  # no keypoints: nothing to estimate the yaw from
+    nxt = p(black, obs.depth, 0.4, obs.intrinsics, turned=0.25)
+    assert nxt.yaw_from == "odometry"
+    assert nxt.pose[2] == pytest.approx(first.pose[2] + 0.25)
+    p.reset()
+    fresh = p(black, obs.depth, 0.4, obs.intrinsics)
+    assert fresh.yaw_from == "fallback"
+    assert fresh.pose[2] == pytest.approx(world["topo"].image_poses[fresh.localized, 2])
+
+
+def test_the_logic_turns_the_yaw_by_the_commanded_rate_within_an_episode(world):
+    from shared.messages import VelocityCommand
+
+    logic = EstimatedPerceptionLogic(
+        PerceptionConfig(mode="estimated", map_path=str(world["path"]), max_age_s=0)
+    )
+    for _pose, obs in world["frames"]:
+        logic.pipeline.reset()
+        logic._last = None
+        ((_, first),) = logic.handle(keys.FRAME, _no_truth_frame(obs, 0), 0.0)
+        if logic.stats_extra()["yaw_from"].get("fallback", 0) == 0 and first.localized_image >= 0:
+            break
+        logic.pipeline.counts.clear()
+    logic.handle(keys.CMD, VelocityCommand(v=0.0, w=0.5), 0.0)
+    black = CameraFrame(
+        seq=2, stamp=0.5, rgb=np.zeros_like(obs.rgb), depth=obs.depth, intrinsics=obs.intrinsics
+    )
+    ((_, nxt),) = logic.handle(keys.FRAME, black, 0.5)  # 0.5 s after the first frame
+    assert nxt.pose[2] == pytest.approx(first.pose[2] + 0.5 * 0.5)
+    black.episode_id = "another"
+    logic.handle(keys.FRAME, black, 0.6)
+    assert logic.stats_extra()["yaw_from"].get("fallback", 0) == 1  # nothing carried over
