@@ -51,7 +51,8 @@ DERIVED: dict[str, Callable[[dict], object]] = {
 
 def load_rows(jsonl_path: str | Path) -> list[dict]:
     """Rows of a results file; malformed lines are skipped with a warning naming the line,
-    and a re-run of the same episode (resume) replaces the earlier row."""
+    and a re-run of the same episode in the same perception setting (resume) replaces the
+    earlier row."""
     path = Path(jsonl_path)
     if not path.exists():
         raise FileNotFoundError(f"results file {path} does not exist; run `intentreact bench`")
@@ -70,7 +71,10 @@ def load_rows(jsonl_path: str | Path) -> list[dict]:
             log.warning("%s line %d skipped: missing %s", path, lineno, ", ".join(missing))
             continue
         key = tuple(row.get(k) for k in ("experiment", "method", "episode_id"))
-        rows[key + (row.get("heading_offset_deg"), row.get("noise_deg"))] = row
+        # the perception setting is part of what an episode is: one file may hold the
+        # GT-PR and the VLAD-PR runs of the same episodes
+        setting = (row.get("perception", "gt"), row.get("place", "gt"))
+        rows[key + (row.get("heading_offset_deg"), row.get("noise_deg")) + setting] = row
     if bad:
         log.warning("%s: %d malformed line(s) skipped", path, bad)
     return list(rows.values())
@@ -272,6 +276,10 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
     main and Opposite tables with intervals and paired differences. A comparison whose two
     episode sets differ is left out and named (†) unless `intersect`: then it pairs the
     common episodes and says how many were unpaired."""
+    everything = rows
+    estimated = any(r.get("perception") == "estimated" for r in rows)
+    if estimated:  # the comparisons pair one localiser's episodes: GT-PR's when it is there
+        rows = [r for r in rows if r.get("place", "gt") == "gt"] or rows
     sr, spl = paired_differences(rows, "sr", intersect), paired_differences(rows, "spl", intersect)
     md = [
         "# IntentReact closed-loop benchmark",
@@ -291,10 +299,9 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
 
     main = summarize_rows([r for r in rows if r["experiment"] == "main"], ("method", "task"))
     cells = {(m, t): main.get((m, t)) for m in MAIN_METHODS for t in MAIN_TASKS}
-    estimated = any(r.get("perception") == "estimated" for r in rows)
     md += [
         "",
-        f"## Main comparison ({'estimated perception' if estimated else 'GT-Topological'})",
+        f"## Main comparison ({'estimated perception, GT-PR' if estimated else 'GT-Topological'})",
         "",
     ]
     md += ["Cells: SR / SPL / SSPL (%) · mean steps of successes. " + _n_line(cells.values()), ""]
@@ -367,7 +374,7 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
     md += _table(["Method", "Steps", "SR (%)", "SPL", "SSPL", "Contacts"], body)
     if estimated:
         md += ["", "## Learned perception (the paper's second table)", ""]
-        md += learned_perception_table(rows)
+        md += learned_perception_table(everything)
 
     out = Path(out_md)
     out.parent.mkdir(parents=True, exist_ok=True)

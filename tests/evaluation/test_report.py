@@ -301,3 +301,31 @@ def test_learned_perception_table_golden():
         "| intentreact (GT-PR) | 50.0 / 25.0 / 50.0 | – | – | – |",
         "| intentreact (VLAD-PR) | – | – | – | 100.0 / 100.0 / 100.0 |",
     ]
+
+
+def test_load_rows_keeps_each_perception_setting_of_an_episode(tmp_path):
+    est = {"perception": "estimated"}
+    rows = [
+        row("main", "intentreact", ok=True, place="gt", **est),
+        row("main", "intentreact", ok=False, place="vlad", **est),
+    ]
+    rows[1]["episode_id"] = rows[0]["episode_id"]  # the same episode, two localisers
+    again = dict(rows[1], success=True)  # a resumed re-run of the VLAD-PR episode
+    path = tmp_path / "r.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in [*rows, again]))
+    got = load_rows(path)
+    assert sorted((r["place"], r["success"]) for r in got) == [("gt", True), ("vlad", True)]
+
+
+def test_tables_of_estimated_runs_compare_gt_pr_and_list_both_localisers(tmp_path):
+    est = {"perception": "estimated"}
+    rows = [
+        row("main", "intentreact", ok=True, ell=10, p=20, place="gt", **est),
+        row("main", "intentreact", ok=False, dt=5.0, place="gt", **est),
+        row("main", "intentreact", ok=True, place="vlad", **est),
+    ]
+    text = write_tables(rows, tmp_path / "t.md").read_text()
+    main = text.split("## Main comparison (estimated perception, GT-PR)")[1].split("##")[0]
+    assert "| intentreact | 50.0 / 25.0 / 50.0" in main  # the VLAD-PR row is not mixed in
+    learned = text.split("## Learned perception")[1]
+    assert "intentreact (GT-PR)" in learned and "intentreact (VLAD-PR) | 100.0" in learned
