@@ -24,8 +24,9 @@ ZENOH=$(sed -n 's|^ *image: eclipse/zenoh:||p' "$REPO/docker-compose.yml")
 DEBIAN=localhost/debian:bookworm
 PYTHON=localhost/intentreact-python:3.11-bookworm
 EXTRAS="runtime: controller:controller sim:sim viz:viz"  # role:EXTRAS
+# netavark needs iptables for a network's firewall rules ("netavark: No such file or directory")
 TOOLS="podman:podman runc:runc docker-compose:docker-compose debootstrap:debootstrap
-  netavark:/usr/lib/podman/netavark aardvark-dns:/usr/lib/podman/aardvark-dns"
+  netavark:/usr/lib/podman/netavark aardvark-dns:/usr/lib/podman/aardvark-dns iptables:iptables"
 REBUILD=0
 
 die() {
