@@ -12,6 +12,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from recording.teach import TeachRun
 from shared import keys
@@ -45,6 +46,14 @@ def test_teach_run_thins_frames_like_the_simulator():
             )
         )
     np.testing.assert_allclose(run.traversal().poses, frame_poses(route))
+
+
+def test_a_frame_without_truth_is_refused_with_the_fix():
+    run = TeachRun()
+    bare = CameraFrame(depth=np.ones((4, 4), np.float32), intrinsics=(1, 1, 2, 2))
+    with pytest.raises(ValueError, match="IR_SIM_SEND_TRUTH=true"):
+        run.add(bare)
+    assert run.frames == [] and run.seen == 1
 
 
 def test_teleop_teach_map_goal_against_the_realtime_sim(cluster, tmp_path):

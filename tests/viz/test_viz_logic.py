@@ -84,6 +84,19 @@ def test_frames_pose_and_camera(map_path):
     assert rgb.shape == (240, 320, 3)
 
 
+def test_a_frame_without_truth_still_shows_the_camera():
+    """A camera without a pose (estimated perception): the image and calibration are drawn,
+    no transform or pose is invented."""
+    sink = ListSink()
+    logic = VizLogic(VizConfig(), sink)
+    f = syn.frame(0, T0, POSE0)
+    f.pose, f.instances = None, None
+    logic.handle(keys.FRAME, f, T0)
+    assert CAMERA in sink.topics() and not {TF, POSE} & sink.topics()
+    img = decode(sink.last(CAMERA))
+    assert img.frame_id == "camera"
+
+
 def test_costmap_colours_follow_topological_distance():
     sink = ListSink()
     _feed(VizLogic(VizConfig(costmap_scale=1), sink), n=1)
