@@ -30,7 +30,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from evaluation.estimated_map import build_estimated_map  # noqa: E402
 from services.perception.config import PerceptionConfig  # noqa: E402
 from services.perception.estimated.mapfeatures import image_features  # noqa: E402
-from services.perception.estimated.pipeline import EstimatedPerception  # noqa: E402
+from services.perception.estimated.pipeline import (  # noqa: E402
+    EstimatedPerception,
+    match_scores,
+)
 from services.perception.estimated.segmentation import Segmenter  # noqa: E402
 from services.perception.estimated.vlad import load_vocabulary  # noqa: E402
 from services.sim.traversal import (  # noqa: E402
@@ -40,10 +43,6 @@ from services.sim.traversal import (  # noqa: E402
     render_traversal,
 )
 from shared.conventions import parse_seeds  # noqa: E402
-
-
-def majority(ids: np.ndarray) -> int:
-    return int(np.bincount(ids.ravel()).argmax()) if ids.size else -1
 
 
 def main() -> None:
@@ -95,17 +94,8 @@ def main() -> None:
                 ms.setdefault(k, []).append(v)
             ms.setdefault("total", []).append(sum(est.ms.values()))
             near.append(math.hypot(est.pose[0] - pose[0], est.pose[1] - pose[1]) <= 2.0)
-            n = 0
-            for label, nodes in zip(est.ids, est.matched, strict=True):
-                if not nodes:
-                    continue
-                n += 1
-                seen = majority(obs.instances[est.labels == label])
-                if seen in structure:
-                    continue
-                node = nodes[0]
-                mapped = majority(trav.instances[topo.node_image[node]][topo.mask(node)])
-                right, wrong = right + (seen == mapped), wrong + (seen != mapped)
+            n, r, w = match_scores(est, obs.instances, topo, trav.instances, structure)
+            right, wrong = right + r, wrong + w
             per_frame.append(n)
             any_match.append(n > 0)
             yaw_from.append(est.yaw_from)

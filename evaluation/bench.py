@@ -61,6 +61,7 @@ class _Worker:
         self.version = scene_version  # of the scenes asked for; set per job by run_job
         self.loaded: tuple[int, int] | None = None  # (seed, version) of the cached scene
         self.models: dict[Path, object] = {}
+        self._segmenter = None  # loaded on the first estimated-perception job
 
     def scene(self, seed: int):
         from services.sim.geodesic import Geodesic
@@ -96,7 +97,7 @@ class _Worker:
         from services.perception.config import PerceptionConfig
         from services.perception.estimated.segmentation import Segmenter
 
-        if not hasattr(self, "_segmenter"):
+        if self._segmenter is None:
             self._segmenter = Segmenter(PerceptionConfig().segmenter)
         return self._segmenter
 

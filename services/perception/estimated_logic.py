@@ -116,14 +116,7 @@ class EstimatedPerceptionLogic(MapLogic):
     def objects(self, frame: CameraFrame) -> PerceptionObjects:
         if self.pipeline is None:
             labels = self.segmenter(frame.rgb, frame.depth, frame.camera_height, frame.intrinsics)
-            small = downsample_nearest(labels.astype(np.int32), COSTMAP_SHAPE)
-            ids = [int(i) for i in np.unique(small) if i != 0]
-            return PerceptionObjects(
-                **frame.header(),
-                instances=small,
-                instance_ids=ids,
-                matched_nodes=[[] for _ in ids],
-            )
+            return _message(frame, labels, {})
         truth_pose = None
         if self.cfg.place == "gt":
             if self.truth is None:
@@ -145,15 +138,10 @@ class EstimatedPerceptionLogic(MapLogic):
             turned=turned,
         )
         self.stage_ms = est.ms
-        small = downsample_nearest(est.labels, COSTMAP_SHAPE)
-        # a small mask can vanish at costmap size: keep the ids that are still there
-        present = set(np.unique(small).tolist())
-        keep = [j for j, i in enumerate(est.ids) if i in present]
-        return PerceptionObjects(
-            **frame.header(),
-            instances=small.astype(np.int32),
-            instance_ids=[est.ids[j] for j in keep],
-            matched_nodes=[est.matched[j] for j in keep],
+        return _message(
+            frame,
+            est.labels,
+            dict(zip(est.ids, est.matched, strict=True)),
             pose=est.pose,
             localized_image=est.localized,
             localized_images=[est.localized] if est.localized >= 0 else [],
@@ -169,3 +157,19 @@ class EstimatedPerceptionLogic(MapLogic):
             "yaw_from": dict(self.pipeline.counts) if self.pipeline else {},
             "stage_ms": {k: round(v, 1) for k, v in self.stage_ms.items()},
         }
+
+
+def _message(
+    frame: CameraFrame, labels: np.ndarray, matched: dict[int, list[int]], **where
+) -> PerceptionObjects:
+    """The objects message: the masks at costmap size, each with its map nodes. A small mask
+    can vanish at that size; only the ids still there are listed."""
+    small = downsample_nearest(np.asarray(labels, np.int32), COSTMAP_SHAPE)
+    ids = [int(i) for i in np.unique(small) if i != 0]
+    return PerceptionObjects(
+        **frame.header(),
+        instances=small,
+        instance_ids=ids,
+        matched_nodes=[matched.get(i, []) for i in ids],
+        **where,
+    )

@@ -10,14 +10,15 @@ does with instance ids."""
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.perception.estimated.association import associate_masks
+from services.perception.estimated.association import associate_masks, majority_labels
 from services.perception.estimated.features import (
     Features,
+    Verification,
     extract_rootsift,
     matched_points,
     verified_matches,
@@ -32,6 +33,7 @@ from services.perception.estimated.yaw import (
     wrap_angle,
 )
 from services.perception.localize import nearest_image
+from services.perception.matching import GtMatcher
 from shared.topomap import TopoMap
 
 Segment = Callable[[np.ndarray, np.ndarray, float, tuple], np.ndarray]
@@ -72,7 +74,6 @@ class EstimatedPerception:
         self.topo = topo
         self.features = list(map_features)
         self.segment = segment
-        self.window = window
         self.associate_window = associate_window
         self.min_score = min_score
         self.min_inliers = min_inliers
@@ -82,6 +83,8 @@ class EstimatedPerception:
             self.index = PlaceIndex(vocabulary, topo.intrinsics)
             for f in self.features:
                 self.index.add(f)
+        # an estimated map's node_instance is its object: matched like GT ids
+        self.matcher = GtMatcher(topo, window)
         self._labels: dict[int, np.ndarray] = {}
         self.calibrator = YawOffsetCalibrator()
         self._yaw: float | None = None  # the last yaw, carried by odometry between estimates
@@ -101,12 +104,18 @@ class EstimatedPerception:
             self._labels[image] = out
         return self._labels[image]
 
-    def localize(self, feats: Features, truth_pose: Sequence[float] | None) -> int:
+    def localize(
+        self, feats: Features, truth_pose: Sequence[float] | None, intrinsics: tuple
+    ) -> tuple[int, dict[int, tuple[np.ndarray, Verification]]]:
+        """The map image, and the verified matches with the map images VLAD-PR re-ranked
+        (reused by the association when the camera is the map's)."""
         if truth_pose is not None:  # GT-PR: the nearest map image by position
-            return nearest_image(self.topo.image_poses, truth_pose, heading_weight=0.0)
+            return nearest_image(self.topo.image_poses, truth_pose, heading_weight=0.0), {}
         if self.index is None:
             raise ValueError("no place recognition: give a vocabulary or a truth pose (GT-PR)")
-        return self.index.query(feats).best
+        place = self.index.query(feats)
+        same_camera = tuple(intrinsics) == tuple(self.index.intrinsics)
+        return place.best, place.checks if same_camera else {}
 
     def __call__(
         self,
@@ -134,36 +143,39 @@ class EstimatedPerception:
         lap("segment")
         feats = extract_rootsift(rgb, contrast_threshold=CONTRAST)
         lap("features")
-        loc = self.localize(feats, truth_pose)
+        loc, checked = self.localize(feats, truth_pose, intrinsics)
         lap("localize")
         ids = [int(i) for i in np.unique(labels) if i != 0]
         node_of: dict[int, int] = {}  # frame label -> best map node
         best_score: dict[int, int] = {}
-        yaw_pts: tuple[np.ndarray, np.ndarray] | None = None
+        yaw_pts: tuple[np.ndarray, np.ndarray, Verification] | None = None
         lo, hi = (
             max(0, loc - self.associate_window),
             min(self.topo.num_images, loc + 1 + self.associate_window),
         )
         for m in range(lo, hi):
-            pairs, ver = verified_matches(self.features[m], feats, intrinsics)
+            pairs, ver = checked.get(m) or verified_matches(self.features[m], feats, intrinsics)
             good = pairs[ver.inliers] if len(pairs) else pairs
             if len(good) < self.min_inliers:
                 continue
             pm, pf = matched_points(self.features[m], feats, good)
             if m == loc:
-                yaw_pts = matched_points(self.features[m], feats, pairs)
+                yaw_pts = (*matched_points(self.features[m], feats, pairs), ver)
             for a in associate_masks(
                 self.map_labels(m), labels, pm, pf, self.min_score, self.mutual
             ):
                 if a.score > best_score.get(a.label_b, 0):
                     node_of[a.label_b], best_score[a.label_b] = a.label_a - 1, a.score
         lap("associate")
-        matched = [self._object_nodes(node_of[i], loc) if i in node_of else [] for i in ids]
+        objects = [int(self.topo.node_instance[node_of[i]]) for i in ids if i in node_of]
+        nodes = iter(self.matcher.match(objects, loc))
+        matched = [next(nodes) if i in node_of else [] for i in ids]
         image_yaw = float(self.topo.image_poses[loc, 2])
         x, y = (float(v) for v in self.topo.image_poses[loc, :2])
         est = None
         if yaw_pts is not None:
-            est = estimate_yaw(yaw_pts[0], yaw_pts[1], intrinsics, self.min_inliers)
+            pm, pf, ver = yaw_pts
+            est = estimate_yaw(pm, pf, intrinsics, self.min_inliers, verification=ver)
         if self._yaw is not None:
             self._yaw = wrap_angle(self._yaw + turned)
         if est is not None and est.accepted:
@@ -189,12 +201,6 @@ class EstimatedPerception:
             ms,
         )
 
-    def _object_nodes(self, node: int, loc: int) -> list[int]:
-        obj = self.topo.node_instance[node]
-        nodes = np.flatnonzero(self.topo.node_instance == obj)
-        near = nodes[np.abs(self.topo.node_image[nodes] - loc) <= self.window]
-        return sorted({int(n) for n in near} | {node})
-
     def _calibrate(
         self,
         labels: np.ndarray,
@@ -219,3 +225,28 @@ class EstimatedPerception:
                         observed, predicted_bearing(xy, yaw, (target[0], target[1]))
                     )
                 return
+
+
+def match_scores(
+    est: FrameEstimate,
+    frame_gt: np.ndarray,
+    topo: TopoMap,
+    map_gt: np.ndarray,
+    ignore: Collection[int] = (),
+) -> tuple[int, int, int]:
+    """(matched, right, wrong) for a frame's masks against ground truth: a matched mask is
+    right when its majority GT id (`frame_gt`, (H, W)) is that of its first map node's mask in
+    the node's image (`map_gt`, (T, H, W)); masks whose GT id is in `ignore` (structure) are
+    counted as matched but not scored."""
+    seen = majority_labels(est.labels, frame_gt)
+    matched = right = wrong = 0
+    for label, nodes in zip(est.ids, est.matched, strict=True):
+        if not nodes:
+            continue
+        matched += 1
+        if seen[label] in ignore:
+            continue
+        node = nodes[0]
+        mapped = int(np.bincount(map_gt[topo.node_image[node]][topo.mask(node)]).argmax())
+        right, wrong = right + (seen[label] == mapped), wrong + (seen[label] != mapped)
+    return matched, right, wrong

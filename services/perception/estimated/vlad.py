@@ -22,6 +22,7 @@ from services.perception.estimated.features import (
     DESCRIPTOR_DIM,
     Features,
     Intrinsics,
+    Verification,
     verified_matches,
 )
 
@@ -177,6 +178,8 @@ class PlaceMatch:
     candidates: np.ndarray  # (C,) int64 map image indices, re-ranked order
     similarities: np.ndarray  # (C,) float32 cosine similarity of each candidate
     inliers: np.ndarray  # (C,) int64 verified inliers (0 beyond the re-ranked ones)
+    # map image -> (candidate pairs, their check) of each re-ranked image, for reuse
+    checks: dict[int, tuple[np.ndarray, Verification]] = field(default_factory=dict)
 
 
 class PlaceIndex:
@@ -214,12 +217,14 @@ class PlaceIndex:
         essential-matrix inliers (ties keep the similarity order)."""
         idx, sims = self.search(vlad_encode(self.vocab, features.descriptors), top_k)
         inliers = np.zeros(idx.size, np.int64)
+        checks: dict[int, tuple[np.ndarray, Verification]] = {}
         for j in range(min(self.rerank, idx.size)):
-            _pairs, ver = verified_matches(self._features[idx[j]], features, self.intrinsics)
-            inliers[j] = ver.num_inliers
+            image = int(idx[j])
+            checks[image] = verified_matches(self._features[image], features, self.intrinsics)
+            inliers[j] = checks[image][1].num_inliers
         order = np.lexsort((np.arange(idx.size), -inliers))
         best = int(idx[order[0]]) if idx.size else -1
-        return PlaceMatch(best, idx[order], sims[order], inliers[order])
+        return PlaceMatch(best, idx[order], sims[order], inliers[order], checks)
 
 
 def recall_at_1(predicted: np.ndarray, true: np.ndarray) -> float:

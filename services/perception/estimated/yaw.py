@@ -39,6 +39,7 @@ import numpy as np
 from services.perception.estimated.features import (
     Features,
     Intrinsics,
+    Verification,
     camera_matrix,
     match_features,
     matched_points,
@@ -124,8 +125,12 @@ def estimate_yaw(
     max_yaw: float = math.radians(90.0),
     plane_agreement: float = math.radians(2.0),
     plane_fraction: float = 0.9,
+    verification: Verification | None = None,
 ) -> YawEstimate:
     """Yaw from (M, 2) matched pixels in the map image and in the robot image.
+
+    verification: the essential-matrix check of exactly these points at `threshold_px`, when
+    the caller already made it (it is not made again).
 
     max_anisotropy: how far from a scaled rotation K^-1 H K may be for the low-parallax path;
     0.01 bounds its yaw error from an unmodelled translation by about 0.01 rad.
@@ -135,7 +140,9 @@ def estimate_yaw(
     plane_agreement: how close the yaws of a planar scene's decompositions must be.
     plane_fraction: share of the inliers the homography must explain to call the scene planar.
     """
-    ver = verify_essential(pts_map, pts_robot, intrinsics, threshold_px)
+    ver = verification
+    if ver is None:
+        ver = verify_essential(pts_map, pts_robot, intrinsics, threshold_px)
     n = ver.num_inliers
     if ver.essential is None or n < min_inliers:
         return _rejected(n, f"{n} essential-matrix inliers < {min_inliers}")

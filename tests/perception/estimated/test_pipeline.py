@@ -18,7 +18,7 @@ from services.perception.estimated.mapfeatures import (
     load_map_features,
     save_map_features,
 )
-from services.perception.estimated.pipeline import EstimatedPerception
+from services.perception.estimated.pipeline import EstimatedPerception, match_scores
 from services.perception.estimated.segmentation import Segmenter
 from services.perception.estimated.vlad import load_vocabulary
 from services.perception.estimated_logic import EstimatedPerceptionLogic
@@ -110,15 +110,8 @@ def test_frames_are_localised_associated_and_turned(world, place):
         est = p(obs.rgb, obs.depth, 0.4, obs.intrinsics, truth_pose=pose if place == "gt" else None)
         assert est.labels.shape == obs.depth.shape and len(est.matched) == len(est.ids)
         near.append(math.hypot(est.pose[0] - pose[0], est.pose[1] - pose[1]) <= 2.0)
-        for label, nodes in zip(est.ids, est.matched, strict=True):
-            if not nodes:
-                continue
-            seen = np.bincount(obs.instances[est.labels == label]).argmax()
-            n = nodes[0]
-            mapped = np.bincount(trav.instances[topo.node_image[n]][topo.mask(n)]).argmax()
-            if seen in structure:
-                continue
-            right, wrong = right + (seen == mapped), wrong + (seen != mapped)
+        _n, r, w = match_scores(est, obs.instances, topo, trav.instances, structure)
+        right, wrong = right + r, wrong + w
         if est.yaw_from != "fallback":
             d = (est.pose[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi
             yaw_err.append(abs(math.degrees(d)))
