@@ -107,16 +107,13 @@ def run_episode(
     sim.begin(ep)
     out = sim.observe(time.time())
     traj: list[StepRecord] = []
-    # sim/truth reaches the stack only where a stage reads it (GT-PR's evaluation localiser)
-    reads_truth = any(keys.SIM_TRUTH in core.logic.inputs for core in stack.cores.values())
     while True:
         frame = next(m for k, m in out if k == keys.FRAME)
         truth = next(m for k, m in out if k == keys.SIM_TRUTH)
         if truth.done:
             break
         now = time.time()
-        if reads_truth:
-            stack.publish(keys.SIM_TRUTH, truth, now)
+        stack.publish(keys.SIM_TRUTH, truth, now)  # read only by GT-PR's evaluation localiser
         published = stack.publish(keys.FRAME, frame, now)
         cmd = next((m for k, m in published if isinstance(m, VelocityCommand)), None)
         if record:
