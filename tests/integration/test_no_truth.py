@@ -1,7 +1,10 @@
 """A simulator that sends no truth: its camera frames carry RGB and depth only, as a real
 robot's. Estimated perception (segmenter, VLAD-PR, RootSIFT association, essential-matrix
 yaw), the planner, the controller and a safety layer on odometry still drive the robot
-through a real router in real time; the truth stays on sim/truth, read here only to judge."""
+through a real router; the truth stays on sim/truth, read here only to judge. The world runs
+in lock-step (it waits for each command), so where the robot ends does not depend on how fast
+this machine is: in real time a slower machine carries the yaw over longer gaps between
+estimates, and the same episode once ended 1 m short of the progress asserted here."""
 
 from __future__ import annotations
 
@@ -42,10 +45,10 @@ def test_estimated_perception_drives_without_truth(tmp_path):
         sim.close()
     assert goal > 0
     opts = StackOptions(scene_version=2, perception="estimated", place="vlad")
-    cfgs = service_configs(methods.get("intentreact"), map_path, goal, opts, lockstep=False)
+    cfgs = service_configs(methods.get("intentreact"), map_path, goal, opts, lockstep=True)
     assert cfgs["safety"].pose_source == "odometry"
     cfgs["sim"] = SimServiceConfig(
-        mode="realtime",
+        mode="lockstep",
         scene_seed=SEED,
         scene_version=2,
         task=TASK,
@@ -73,7 +76,7 @@ def test_estimated_perception_drives_without_truth(tmp_path):
         stack.subscribe(keys.OBJECTS, on_objects)
         stack.subscribe(keys.STATS_ALL, on_stats)
         stack.reset(SimReset(scene_seed=SEED, task=TASK, episode_index=0))
-        ended = stack.wait_done(150)
+        ended = stack.wait_done(300)
         done = stack.last_truth()
         time.sleep(2.5)  # two stats periods: the counters settle
     tail = log.read_text()[-3000:]
