@@ -39,6 +39,10 @@ class SafetyConfig(ServiceConfig):
     min_distance: float = Field(0.4, gt=0)  # shorter refined waypoints trigger the side search
     search_deg: float = Field(60.0, ge=0, le=180)
     search_step_deg: float = Field(5.0, gt=0)
+    # the free BEV path toward the waypoint's direction, tried before turning on the spot
+    # ("stuck") or before the side search ("blocked"); "off": the paper's refinement alone
+    path_fallback: Literal["off", "stuck", "blocked"] = "off"
+    path_reach: float = Field(3.0, gt=0)  # its target: this far along the waypoint's direction
     # control law (ObjectReact's): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)
     k_v: float = Field(1.0, gt=0)
     k_w: float = Field(1.0, gt=0)

@@ -16,6 +16,7 @@ import numpy as np
 from services.safety.arc_check import limit_speed
 from services.safety.config import SafetyConfig
 from services.safety.control_law import Limits, control_law
+from services.safety.local_path import PathParams
 from services.safety.memory import ObstacleMemory, Odometry
 from services.safety.refine import RefineParams, refine_waypoint
 from shared import keys
@@ -62,6 +63,8 @@ class SafetyLogic(Logic):
             min_distance=cfg.min_distance,
             search_deg=cfg.search_deg,
             search_step_deg=cfg.search_step_deg,
+            path_fallback=cfg.path_fallback,
+            path=PathParams(reach=cfg.path_reach),
         )
         self.limits = Limits(cfg.k_v, cfg.k_w, cfg.v_max, cfg.w_max, cfg.smoothing)
         self.memory = ObstacleMemory(cfg.memory_s)

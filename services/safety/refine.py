@@ -10,6 +10,9 @@ Order of preference, so the controller's intent survives wherever it is safe:
    base can always rotate on the spot), else the most open one; stop when none is open.
    When that direction is already within +-`drive_deg` of straight ahead, drive along it
    (a detour) instead: turning toward it would not move the robot at all.
+Optionally (`path_fallback`), the shortest free path on the grid toward the waypoint's
+direction (`local_path`) is tried before step 4 ("stuck") or before step 3 ("blocked"): it
+finds the opening beside a door jamb that no straight direction near the waypoint reaches.
 Waypoints with x <= 0 ask for no forward motion (the control law gives v = 0); they pass
 unchanged because rotating in place cannot hit anything.
 """
@@ -17,10 +20,12 @@ unchanged because rotating in place cannot hit anything.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
+from services.safety.local_path import LocalPath, PathParams, in_sight, path_toward
 from shared.bev import Bev
 
 
@@ -32,6 +37,9 @@ class RefineParams:
     turn_step_deg: float = 10.0
     turn_probe: float = 1.0  # how far to look when choosing the most open direction
     drive_deg: float = 30.0  # open directions this near straight ahead are driven, not turned to
+    path_fallback: Literal["off", "stuck", "blocked"] = "off"
+    path: PathParams = field(default_factory=PathParams)
+    lookahead: float = 1.0  # on a path: steer at the farthest point this far along it, in sight
 
 
 @dataclass(frozen=True)
@@ -43,7 +51,9 @@ class Refinement:
     refined: bool
     stopped: bool
     turn_in_place: bool
-    reason: str  # free | rotate | pulled_back | slid | turn_in_place | no_free_space
+    reason: (
+        str  # free | rotate | pulled_back | slid | path | detour | turn_in_place | no_free_space
+    )
 
 
 def free_distance(bev: Bev, angles: np.ndarray, max_dist: float) -> np.ndarray:
@@ -94,6 +104,8 @@ def refine_waypoint(
     if along >= p.min_distance:
         return Refinement(_point(theta, along), True, False, False, "pulled_back")
 
+    if p.path_fallback == "blocked" and (found := _follow_path(bev, theta, p)) is not None:
+        return found
     k = int(p.search_deg // p.search_step_deg)
     steps = np.arange(1, k + 1, dtype=np.float64) * math.radians(p.search_step_deg)
     offsets = np.concatenate([steps, -steps])
@@ -104,6 +116,8 @@ def refine_waypoint(
         if dists[i] >= need:
             return Refinement(_point(theta + offsets[i], dists[i]), True, False, False, "slid")
 
+    if p.path_fallback == "stuck" and (found := _follow_path(bev, theta, p)) is not None:
+        return found
     n_turn = int(round(360.0 / p.turn_step_deg))
     around = theta + np.arange(n_turn) * math.radians(p.turn_step_deg)
     # atan2(sin, cos), not shared.geometry.wrap_angle: the two differ in the last bit, and
@@ -126,6 +140,30 @@ def refine_waypoint(
         # for good, with the intent behind a wall; drive the detour instead.
         return Refinement(_point(around[best], open_d[best]), True, False, False, "detour")
     return Refinement(_point(around[best], open_d[best]), True, False, True, "turn_in_place")
+
+
+def _follow_path(bev: Bev, theta: float, p: RefineParams) -> Refinement | None:
+    """Steer along the free path toward `theta`; turn on the spot first while the point to
+    steer at lies more than 2 * `drive_deg` off the heading."""
+    found = path_toward(bev, theta, p.path)
+    if found is None:
+        return None
+    x, y = steer_point(bev, found, p.lookahead)
+    turn = abs(math.atan2(y, x)) > math.radians(2.0 * p.drive_deg)
+    return Refinement((x, y), True, False, turn, "path")
+
+
+def steer_point(bev: Bev, found: LocalPath, lookahead: float) -> tuple[float, float]:
+    """The farthest point of the path within `lookahead` of path length whose straight
+    segment from the robot crosses only cells the path may cross (string pulling); the arc
+    check then holds the base back from whatever the camera has not seen free yet."""
+    path, along = found.path, found.along
+    ahead = np.flatnonzero((along > 0.0) & (along <= lookahead))
+    if len(ahead) == 0:
+        ahead = np.array([min(1, len(path) - 1)])
+    clear = in_sight(found, bev.spec, path[ahead])
+    k = int(ahead[np.flatnonzero(clear)[-1]]) if clear.any() else int(ahead[0])
+    return float(path[k, 0]), float(path[k, 1])
 
 
 def _point(angle: float, dist: float) -> tuple[float, float]:
