@@ -43,6 +43,7 @@ class SafetyConfig(ServiceConfig):
     # ("stuck") or before the side search ("blocked"); "off": the paper's refinement alone
     path_fallback: Literal["off", "stuck", "blocked"] = "off"
     path_reach: float = Field(3.0, gt=0)  # its target: this far along the waypoint's direction
+    path_toward: Literal["waypoint", "intent"] = "waypoint"  # or along the intent, where valid
     # control law (ObjectReact's): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)
     k_v: float = Field(1.0, gt=0)
     k_w: float = Field(1.0, gt=0)

@@ -9,6 +9,7 @@ taken as the robot pose (camera on the robot's vertical axis)."""
 from __future__ import annotations
 
 import logging
+import math
 from collections import Counter
 
 import numpy as np
@@ -225,7 +226,7 @@ class SafetyLogic(Logic):
         raw = (float(row[0]), float(row[1]))
         if not self.cfg.refine:
             return self._unrefined(wp, raw)
-        ref = refine_waypoint(self.bev, raw, self.refine_params)
+        ref = refine_waypoint(self.bev, raw, self.refine_params, self._toward(wp))
         if ref.stopped:
             return self._stop(ref.reason, now, raw)
         v, w = self._control(wp, ref.waypoint, ref.turn_in_place)
@@ -245,6 +246,14 @@ class SafetyLogic(Logic):
             reason=reason,
             bev=self._bev_image(),
         )
+
+    def _toward(self, wp: Waypoints) -> float | None:
+        """The direction the free-path fallback heads for: the intent's when so configured
+        and the message carries one, else the waypoint's own (None)."""
+        ix, iy = wp.intent
+        if self.cfg.path_toward != "intent" or ix * ix + iy * iy < 0.25:
+            return None
+        return math.atan2(iy, ix)
 
     def _unrefined(self, wp: Waypoints, raw: tuple[float, float]) -> VelocityCommand:
         """The no-BEV ablation: the control law on the raw waypoint; only the watchdog and

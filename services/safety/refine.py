@@ -88,9 +88,14 @@ def free_prefix(bev: Bev, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> np.nda
 
 
 def refine_waypoint(
-    bev: Bev, waypoint: tuple[float, float], params: RefineParams | None = None
+    bev: Bev,
+    waypoint: tuple[float, float],
+    params: RefineParams | None = None,
+    toward: float | None = None,
 ) -> Refinement:
-    """Make `waypoint` (robot frame, metres) feasible on `bev`; see the module docstring."""
+    """Make `waypoint` (robot frame, metres) feasible on `bev`; see the module docstring.
+    `toward`: the robot-frame direction the free-path fallback heads for (the intent's, say);
+    None: the waypoint's own."""
     p = params or RefineParams()
     x, y = waypoint
     if not (math.isfinite(x) and math.isfinite(y)):
@@ -104,7 +109,8 @@ def refine_waypoint(
     if along >= p.min_distance:
         return Refinement(_point(theta, along), True, False, False, "pulled_back")
 
-    if p.path_fallback == "blocked" and (found := _follow_path(bev, theta, p)) is not None:
+    aim = theta if toward is None else toward
+    if p.path_fallback == "blocked" and (found := _follow_path(bev, aim, p)) is not None:
         return found
     k = int(p.search_deg // p.search_step_deg)
     steps = np.arange(1, k + 1, dtype=np.float64) * math.radians(p.search_step_deg)
@@ -116,7 +122,7 @@ def refine_waypoint(
         if dists[i] >= need:
             return Refinement(_point(theta + offsets[i], dists[i]), True, False, False, "slid")
 
-    if p.path_fallback == "stuck" and (found := _follow_path(bev, theta, p)) is not None:
+    if p.path_fallback == "stuck" and (found := _follow_path(bev, aim, p)) is not None:
         return found
     n_turn = int(round(360.0 / p.turn_step_deg))
     around = theta + np.arange(n_turn) * math.radians(p.turn_step_deg)

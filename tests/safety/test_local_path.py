@@ -95,3 +95,27 @@ def test_config_names_the_fallback_and_rejects_an_unknown_one(monkeypatch) -> No
     monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "sometimes")
     with pytest.raises(ValueError, match="path_fallback"):
         SafetyConfig()
+
+
+def test_the_path_may_head_for_the_intent_instead_of_the_waypoint(monkeypatch) -> None:
+    bev = bev_of(DOORWAY)
+    p = RefineParams(path_fallback="blocked")
+    # the waypoint asks straight ahead into the wall, the intent points at the opening side:
+    # both find the opening, and heading for the intent never turns away from it
+    along_wp = refine_waypoint(bev, (2.0, 0.0), p)
+    along_intent = refine_waypoint(bev, (2.0, 0.0), p, toward=math.radians(60))
+    assert along_wp.reason == along_intent.reason == "path"
+    assert along_intent.waypoint[1] > 0.0
+    # where it cannot gain anything toward the intent (straight behind, unseen), no path
+    behind = refine_waypoint(bev, (2.0, 0.0), p, toward=math.pi)
+    assert behind.reason != "path"
+    # the service passes the message's intent only when so configured, and only a valid one
+    from shared.messages import Waypoints
+
+    wp = Waypoints(robot_id="r", seq=1, stamp=0.0, waypoints=np.zeros((1, 4), np.float32))
+    monkeypatch.setenv("IR_SAFETY_PATH_TOWARD", "intent")
+    logic = SafetyLogic(SafetyConfig())
+    assert logic._toward(wp.model_copy(update={"intent": (0.0, 1.0)})) == pytest.approx(math.pi / 2)
+    assert logic._toward(wp.model_copy(update={"intent": (0.0, 0.0)})) is None  # no intent used
+    monkeypatch.setenv("IR_SAFETY_PATH_TOWARD", "waypoint")
+    assert SafetyLogic(SafetyConfig())._toward(wp.model_copy(update={"intent": (0.0, 1.0)})) is None
