@@ -32,8 +32,13 @@ class BenchOptions:
     localize: str | None = None  # GT localiser; None: "pose" on version 1, "position" after
     perception: str = "gt"  # "estimated": frames without truth, maps by the segmenter
     place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) | "vlad" (VLAD-PR)
+    # the refinement's free-path fallback; None: "off" on version 1 (its committed rows),
+    # "blocked" after (what the safety service ships)
+    path_fallback: str | None = None
 
     def __post_init__(self) -> None:
+        if self.path_fallback not in (None, "off", "stuck", "blocked"):
+            raise ValueError(f"path_fallback={self.path_fallback!r}: choose off, stuck or blocked")
         if self.perception not in ("gt", "estimated"):
             raise ValueError(f"perception={self.perception!r}: choose gt or estimated")
         if self.place not in ("gt", "vlad"):
@@ -52,6 +57,12 @@ class BenchOptions:
         if self.localize is not None:
             return self.localize
         return "pose" if self.scene_version == 1 else "position"
+
+    @property
+    def refinement(self) -> str:
+        if self.path_fallback is not None:
+            return self.path_fallback
+        return "off" if self.scene_version == 1 else "blocked"
 
 
 class _Worker:
@@ -159,6 +170,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         scene_version=opts.scene_version,
         perception=opts.perception,
         place=opts.place,
+        path_fallback=opts.refinement,
     )
     weights = method.weights_for(opts.scene_version)
     if opts.distributed:
@@ -210,6 +222,8 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
             row["weights"] = str(weights.relative_to(method_registry.WEIGHTS.parent))
     if opts.perception != "gt":
         row |= {"perception": opts.perception, "place": opts.place}
+    if method.refine and opts.refinement != "off":
+        row["path_fallback"] = opts.refinement
     return row
 
 
@@ -244,7 +258,23 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                     f"version {ours[0]} / {ours[1]} / {ours[2]} (place {ours[3]}): use "
                     "another --out"
                 )
+            _same_refinement(results, row, opts)
     return keys
+
+
+def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
+    """Rows of a method that refines must share this run's path fallback (the others do not
+    depend on it)."""
+    try:
+        refines = method_registry.get(row.get("method", "")).refine
+    except ValueError:
+        return  # an error row, or a method this version no longer has
+    theirs = row.get("path_fallback", "off")
+    if refines and theirs != opts.refinement:
+        raise SystemExit(
+            f"{results} holds {row['method']} rows refined with path fallback {theirs!r}; "
+            f"this run uses {opts.refinement!r}: use another --out (or --path-fallback {theirs})"
+        )
 
 
 def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:

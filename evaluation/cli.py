@@ -47,6 +47,11 @@ def bench(
     place: str = typer.Option(
         "gt", help="estimated perception's localiser: gt (GT-PR, by true position) or vlad"
     ),
+    path_fallback: str = typer.Option(
+        "",
+        help="the BEV refinement's free-path fallback: blocked, stuck or off (the paper's "
+        "refinement alone); default: off on version 1, else blocked (what the service ships)",
+    ),
 ) -> None:
     """Run the paper's experiments in lock-step, in-process; resumes an interrupted run."""
     from evaluation.bench import BenchOptions, run_bench
@@ -75,6 +80,7 @@ def bench(
             localize=localize or None,
             perception=perception,
             place=place,
+            path_fallback=path_fallback or None,
         ),
     )
     from evaluation import report

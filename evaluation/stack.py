@@ -34,6 +34,8 @@ class StackOptions:
     scene_version: int = 1  # the scenes' generator version: picks the weights trained on them
     perception: str = "gt"  # "estimated": RGB + depth only, the learned-perception pipeline
     place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) or "vlad" (VLAD-PR)
+    # the refinement's free-path fallback (methods that refine): "off" = the paper's alone
+    path_fallback: str = "off"
 
 
 def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
@@ -105,7 +107,13 @@ def service_configs(
             **hold,
             **common,
         ),
-        "safety": SafetyConfig(refine=method.refine, **timeouts, **pose_source, **common),
+        "safety": SafetyConfig(
+            refine=method.refine,
+            path_fallback=opts.path_fallback,
+            **timeouts,
+            **pose_source,
+            **common,
+        ),
     }
 
 

@@ -30,6 +30,9 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
         assert r["scene_version"] == 2 and r["localize"] == "position"
         assert 1 <= r["steps"] <= 15
     assert "weights" not in rows[0] and rows[1]["weights"] == "weights/v2/intentreact.pt"
+    # version 2 refines with the free-path fallback the service ships; rows of the methods
+    # that refine say so, the others do not depend on it
+    assert "path_fallback" not in rows[0] and rows[1]["path_fallback"] == "blocked"
     (map_path,) = (tmp_path / "maps").glob("v2-*.irmap")
     topo = load_map(map_path)
     scene = worker.scene_obj
@@ -46,6 +49,37 @@ def test_results_of_another_regime_are_not_resumed(tmp_path):
         done_keys(results, BenchOptions(out_dir=tmp_path))
     with pytest.raises(ValueError, match="localize='gps'"):
         BenchOptions(out_dir=tmp_path, localize="gps")
+
+
+def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
+    assert BenchOptions(out_dir=tmp_path).refinement == "off"  # version 1: its committed rows
+    assert BenchOptions(out_dir=tmp_path, scene_version=2).refinement == "blocked"
+    assert BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="off").refinement == "off"
+    with pytest.raises(ValueError, match="path_fallback='always'"):
+        BenchOptions(out_dir=tmp_path, path_fallback="always")
+    results = tmp_path / "results.jsonl"
+    regime = {"scene_version": 2, "localize": "position"}
+    rows = [
+        {"key": "t", "method": "tango", **regime},  # no refinement: any fallback may resume
+        {"key": "i", "method": "intentreact", **regime},  # refined by the paper's alone
+        {"key": "e", "method": "retired", "error": "x", **regime},  # unknown: not judged
+    ]
+    results.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    off = BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="off")
+    assert done_keys(results, off) == {"t", "i", "e"}
+    with pytest.raises(SystemExit, match="path fallback 'off'.*this run uses 'blocked'"):
+        done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2))
+    # and the setting reaches the safety service's config
+    from evaluation import methods
+    from evaluation.stack import StackOptions, service_configs
+
+    cfgs = service_configs(
+        methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions(path_fallback="stuck")
+    )
+    assert cfgs["safety"].path_fallback == "stuck"
+    monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "stuck")  # the bench's setting wins
+    cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions())
+    assert cfgs["safety"].path_fallback == "off"
 
 
 def test_version_2_goals_are_always_in_the_map(tmp_path):
