@@ -32,12 +32,11 @@ class BenchOptions:
     localize: str | None = None  # GT localiser; None: "pose" on version 1, "position" after
     perception: str = "gt"  # "estimated": frames without truth, maps by the segmenter
     place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) | "vlad" (VLAD-PR)
-    # the refinement's free-path fallback; None: "off" on version 1 (its committed rows),
-    # "blocked" after (what the safety service ships)
-    path_fallback: str | None = None
+    # the refinement's free-path fallback (methods that refine); "off": the paper's alone
+    path_fallback: str = "off"
 
     def __post_init__(self) -> None:
-        if self.path_fallback not in (None, "off", "stuck", "blocked"):
+        if self.path_fallback not in ("off", "stuck", "blocked"):
             raise ValueError(f"path_fallback={self.path_fallback!r}: choose off, stuck or blocked")
         if self.perception not in ("gt", "estimated"):
             raise ValueError(f"perception={self.perception!r}: choose gt or estimated")
@@ -57,12 +56,6 @@ class BenchOptions:
         if self.localize is not None:
             return self.localize
         return "pose" if self.scene_version == 1 else "position"
-
-    @property
-    def refinement(self) -> str:
-        if self.path_fallback is not None:
-            return self.path_fallback
-        return "off" if self.scene_version == 1 else "blocked"
 
 
 class _Worker:
@@ -170,7 +163,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         scene_version=opts.scene_version,
         perception=opts.perception,
         place=opts.place,
-        path_fallback=opts.refinement,
+        path_fallback=opts.path_fallback,
     )
     weights = method.weights_for(opts.scene_version)
     if opts.distributed:
@@ -222,8 +215,8 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
             row["weights"] = str(weights.relative_to(method_registry.WEIGHTS.parent))
     if opts.perception != "gt":
         row |= {"perception": opts.perception, "place": opts.place}
-    if method.refine and opts.refinement != "off":
-        row["path_fallback"] = opts.refinement
+    if method.refine and opts.path_fallback != "off":
+        row["path_fallback"] = opts.path_fallback
     return row
 
 
@@ -270,10 +263,10 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
     except ValueError:
         return  # an error row, or a method this version no longer has
     theirs = row.get("path_fallback", "off")
-    if refines and theirs != opts.refinement:
+    if refines and theirs != opts.path_fallback:
         raise SystemExit(
             f"{results} holds {row['method']} rows refined with path fallback {theirs!r}; "
-            f"this run uses {opts.refinement!r}: use another --out (or --path-fallback {theirs})"
+            f"this run uses {opts.path_fallback!r}: use another --out (or --path-fallback {theirs})"
         )
 
 

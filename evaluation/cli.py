@@ -48,9 +48,9 @@ def bench(
         "gt", help="estimated perception's localiser: gt (GT-PR, by true position) or vlad"
     ),
     path_fallback: str = typer.Option(
-        "",
-        help="the BEV refinement's free-path fallback: blocked, stuck or off (the paper's "
-        "refinement alone); default: off on version 1, else blocked (what the service ships)",
+        "off",
+        help="the BEV refinement's free-path fallback (IR_SAFETY_PATH_FALLBACK): off (the "
+        "paper's refinement alone), blocked (before the side search) or stuck",
     ),
 ) -> None:
     """Run the paper's experiments in lock-step, in-process; resumes an interrupted run."""
@@ -80,7 +80,7 @@ def bench(
             localize=localize or None,
             perception=perception,
             place=place,
-            path_fallback=path_fallback or None,
+            path_fallback=path_fallback,
         ),
     )
     from evaluation import report

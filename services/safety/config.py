@@ -40,9 +40,10 @@ class SafetyConfig(ServiceConfig):
     search_deg: float = Field(60.0, ge=0, le=180)
     search_step_deg: float = Field(5.0, gt=0)
     # the free BEV path toward the waypoint's direction, tried before turning on the spot
-    # ("stuck") or before the side search ("blocked", the default: +5.1 SPL [+1.7, +8.5] paired
-    # over 480 validation episodes); "off": the paper's refinement alone
-    path_fallback: Literal["off", "stuck", "blocked"] = "blocked"
+    # ("stuck") or before the side search ("blocked": +5.1 SPL [+1.7, +8.5] paired over 480
+    # validation episodes, but it crept into contact in 4 of 432 evaluation episodes, which
+    # the paper's refinement never did); "off", the default: the paper's refinement alone
+    path_fallback: Literal["off", "stuck", "blocked"] = "off"
     path_reach: float = Field(3.0, gt=0)  # its target: this far along the waypoint's direction
     path_toward: Literal["waypoint", "intent"] = "waypoint"  # or along the intent, where valid
     # control law (ObjectReact's): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)

@@ -30,9 +30,12 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
         assert r["scene_version"] == 2 and r["localize"] == "position"
         assert 1 <= r["steps"] <= 15
     assert "weights" not in rows[0] and rows[1]["weights"] == "weights/v2/intentreact.pt"
-    # version 2 refines with the free-path fallback the service ships; rows of the methods
-    # that refine say so, the others do not depend on it
-    assert "path_fallback" not in rows[0] and rows[1]["path_fallback"] == "blocked"
+    # the paper's refinement alone: no row names a path fallback
+    assert "path_fallback" not in rows[0] and "path_fallback" not in rows[1]
+    fallback = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=15, path_fallback="stuck")
+    for m, refines in (("robohop", False), ("intentreact", True)):
+        row = run_job(Job("main", m, SEED, "imitate"), fallback)
+        assert ("path_fallback" in row) is refines and row.get("path_fallback", "stuck") == "stuck"
     (map_path,) = (tmp_path / "maps").glob("v2-*.irmap")
     topo = load_map(map_path)
     scene = worker.scene_obj
@@ -52,9 +55,7 @@ def test_results_of_another_regime_are_not_resumed(tmp_path):
 
 
 def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
-    assert BenchOptions(out_dir=tmp_path).refinement == "off"  # version 1: its committed rows
-    assert BenchOptions(out_dir=tmp_path, scene_version=2).refinement == "blocked"
-    assert BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="off").refinement == "off"
+    assert BenchOptions(out_dir=tmp_path, scene_version=2).path_fallback == "off"
     with pytest.raises(ValueError, match="path_fallback='always'"):
         BenchOptions(out_dir=tmp_path, path_fallback="always")
     results = tmp_path / "results.jsonl"
@@ -65,10 +66,10 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
         {"key": "e", "method": "retired", "error": "x", **regime},  # unknown: not judged
     ]
     results.write_text("".join(json.dumps(r) + "\n" for r in rows))
-    off = BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="off")
-    assert done_keys(results, off) == {"t", "i", "e"}
+    assert done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2)) == {"t", "i", "e"}
+    blocked = BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="blocked")
     with pytest.raises(SystemExit, match="path fallback 'off'.*this run uses 'blocked'"):
-        done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2))
+        done_keys(results, blocked)
     # and the setting reaches the safety service's config
     from evaluation import methods
     from evaluation.stack import StackOptions, service_configs

@@ -88,7 +88,7 @@ def test_min_gain_bounds_what_counts_as_a_way_round() -> None:
 
 def test_config_names_the_fallback_and_rejects_an_unknown_one(monkeypatch) -> None:
     monkeypatch.delenv("IR_SAFETY_PATH_FALLBACK", raising=False)
-    assert SafetyConfig().path_fallback == "blocked"  # what ships: chosen on validation scenes
+    assert SafetyConfig().path_fallback == "off"  # the paper's refinement alone by default
     monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "stuck")
     monkeypatch.setenv("IR_SAFETY_PATH_REACH", "2.5")
     logic = SafetyLogic(SafetyConfig())
