@@ -41,7 +41,7 @@ class SafetyConfig(ServiceConfig):
     search_step_deg: float = Field(5.0, gt=0)
     # the free BEV path toward the waypoint's direction, tried before turning on the spot
     # ("stuck") or before the side search ("blocked": +5.1 SPL [+1.7, +8.5] paired over 480
-    # validation episodes, but it crept into contact in 4 of 432 evaluation episodes, which
+    # validation episodes, but it crept into contact in 9 of 972 evaluation episodes, which
     # the paper's refinement never did); "off", the default: the paper's refinement alone
     path_fallback: Literal["off", "stuck", "blocked"] = "off"
     path_reach: float = Field(3.0, gt=0)  # its target: this far along the waypoint's direction
