@@ -5,9 +5,11 @@ Beside a door jamb, or with the intent pointing through a wall, every straight d
 near the waypoint is blocked for `min_distance`, while the opening a little to the side is
 free all the way through. A straight-line search around the waypoint cannot see that; a path
 over the free cells can: it goes through the opening when that brings the robot nearer the
-point the controller asked for. Only the planning crosses unseen cells: the straight segment
-to the point it returns, and the arc the base then drives, are checked against the grid as
-seen, as every other refinement is."""
+point the controller asked for. The point to steer at is chosen on the same cells, so it may
+lie on unseen floor beside the robot; only the arc the base then drives is checked against the
+grid as seen. That is why the fallback is off by default: at the slowed speed the arc check
+looks a few centimetres ahead, and the base can creep along a wall it only remembers
+(README, "Opt-in: a free-path fallback")."""
 
 from __future__ import annotations
 
@@ -27,7 +29,7 @@ class PathParams:
     min_gain: float = 0.5  # the path must end at least this much nearer the target
     escape: float = 0.3  # margin (not contact) cells this near the robot count as free
     unseen: float = 1.0  # unseen cells this near the robot may be crossed
-    detour_weight: float = 0.1  # metres of path that cost one metre nearer the target
+    detour_weight: float = 0.1  # cost of a metre of path, in metres nearer the target
 
 
 @dataclass(frozen=True)
