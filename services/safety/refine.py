@@ -161,8 +161,8 @@ def _follow_path(bev: Bev, theta: float, p: RefineParams) -> Refinement | None:
 
 def steer_point(bev: Bev, found: LocalPath, lookahead: float) -> tuple[float, float]:
     """The farthest point of the path within `lookahead` of path length whose straight
-    segment from the robot crosses only cells the path may cross (string pulling); the arc
-    check then holds the base back from whatever the camera has not seen free yet."""
+    segment from the robot crosses only cells the path may cross (string pulling), unseen
+    ones near the robot included: only the arc check then limits the speed."""
     path, along = found.path, found.along
     ahead = np.flatnonzero((along > 0.0) & (along <= lookahead))
     if len(ahead) == 0:
