@@ -1,5 +1,6 @@
 """Shortest paths over occupancy grids: the 16-connected graph over free cells that the
-simulator's geodesic expert and the TANGO baseline's BEV planner both search."""
+simulator's geodesic expert, the TANGO baseline's BEV planner and the safety layer's free-path
+fallback search, and the path back out of a search's predecessors."""
 
 from __future__ import annotations
 
@@ -48,3 +49,13 @@ def grid_graph(free: np.ndarray, resolution: float) -> tuple[csr_matrix, np.ndar
         (np.concatenate([w, w]), (np.concatenate([s, d]), np.concatenate([d, s]))), shape=(n, n)
     )
     return graph, node
+
+
+def chain_to(pred: np.ndarray, end: int) -> list[int]:
+    """Node indices from a search's source to `end` (source first), following scipy's
+    predecessor array (negative at the source); `end` must have been reached."""
+    chain = [int(end)]
+    while pred[chain[-1]] >= 0:
+        chain.append(int(pred[chain[-1]]))
+    chain.reverse()
+    return chain

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from shared.bev import FREE, UNKNOWN, Bev
-from shared.grid import grid_graph
+from shared.grid import chain_to, grid_graph
 
 
 @dataclass(frozen=True)
@@ -63,9 +63,8 @@ def path_toward(bev: Bev, theta: float, params: PathParams | None = None) -> Loc
     bound = p.reach * (1.0 + p.detour_weight) + p.reach
     dist, pred = dijkstra(graph, indices=node[start], return_predecessors=True, limit=bound)
     tx, ty = p.reach * math.cos(theta), p.reach * math.sin(theta)
-    cells = node[free]
-    fx, fy = cx[free], cy[free]
-    length = dist[cells]
+    fx, fy = cx[free], cy[free]  # node indices are the free cells in row-major order
+    length = dist
     to_target = np.hypot(fx - tx, fy - ty)
     ends = np.isfinite(length) & seen[free]
     cost = np.where(ends, to_target + p.detour_weight * length, np.inf)
@@ -73,18 +72,23 @@ def path_toward(bev: Bev, theta: float, params: PathParams | None = None) -> Loc
     gain = p.reach - float(to_target[best])
     if not np.isfinite(cost[best]) or gain < p.min_gain:
         return None
-    chain = [best]  # node indices are the free cells in row-major order
-    while pred[chain[-1]] >= 0:
-        chain.append(int(pred[chain[-1]]))
-    chain.reverse()
+    chain = chain_to(pred, best)
     path = np.stack([fx[chain], fy[chain]], axis=1)
     path[0] = (0.0, 0.0)
     return LocalPath(path, length[chain], gain, free)
 
 
-def in_sight(found: LocalPath, spec, points: np.ndarray) -> np.ndarray:
-    """(K,) whether the straight segment from the robot to each of `points` (K, 2) crosses
-    only cells the path may cross."""
+def steer_point(bev: Bev, found: LocalPath, lookahead: float) -> tuple[float, float]:
+    """The farthest point of the path within `lookahead` of path length whose straight
+    segment from the robot crosses only cells the path may cross (string pulling), unseen
+    ones near the robot included: only the arc check then limits the speed."""
+    path, along = found.path, found.along
+    ahead = np.flatnonzero((along > 0.0) & (along <= lookahead))
+    if len(ahead) == 0:
+        ahead = np.array([min(1, len(path) - 1)])
     s = np.linspace(0.0, 1.0, 64)[None, :]
-    r, c, inside = spec.to_cell(points[:, :1] * s, points[:, 1:] * s)
-    return (found.passable[r, c] & inside).all(axis=1)
+    pts = path[ahead]
+    r, c, inside = bev.spec.to_cell(pts[:, :1] * s, pts[:, 1:] * s)
+    clear = (found.passable[r, c] & inside).all(axis=1)
+    k = int(ahead[np.flatnonzero(clear)[-1]]) if clear.any() else int(ahead[0])
+    return float(path[k, 0]), float(path[k, 1])

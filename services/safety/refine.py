@@ -25,7 +25,7 @@ from typing import Literal
 
 import numpy as np
 
-from services.safety.local_path import LocalPath, PathParams, in_sight, path_toward
+from services.safety.local_path import PathParams, path_toward, steer_point
 from shared.bev import Bev
 
 
@@ -51,9 +51,8 @@ class Refinement:
     refined: bool
     stopped: bool
     turn_in_place: bool
-    reason: (
-        str  # free | rotate | pulled_back | slid | path | detour | turn_in_place | no_free_space
-    )
+    # free | rotate | pulled_back | slid | path | detour | turn_in_place | no_free_space
+    reason: str
 
 
 def free_distance(bev: Bev, angles: np.ndarray, max_dist: float) -> np.ndarray:
@@ -157,19 +156,6 @@ def _follow_path(bev: Bev, theta: float, p: RefineParams) -> Refinement | None:
     x, y = steer_point(bev, found, p.lookahead)
     turn = abs(math.atan2(y, x)) > math.radians(2.0 * p.drive_deg)
     return Refinement((x, y), True, False, turn, "path")
-
-
-def steer_point(bev: Bev, found: LocalPath, lookahead: float) -> tuple[float, float]:
-    """The farthest point of the path within `lookahead` of path length whose straight
-    segment from the robot crosses only cells the path may cross (string pulling), unseen
-    ones near the robot included: only the arc check then limits the speed."""
-    path, along = found.path, found.along
-    ahead = np.flatnonzero((along > 0.0) & (along <= lookahead))
-    if len(ahead) == 0:
-        ahead = np.array([min(1, len(path) - 1)])
-    clear = in_sight(found, bev.spec, path[ahead])
-    k = int(ahead[np.flatnonzero(clear)[-1]]) if clear.any() else int(ahead[0])
-    return float(path[k, 0]), float(path[k, 1])
 
 
 def _point(angle: float, dist: float) -> tuple[float, float]:

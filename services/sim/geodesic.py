@@ -15,7 +15,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from services.sim.occupancy import Grid, inflate, occupancy_grid, paint_geom
 from services.sim.shapes import Scene
-from shared.grid import grid_graph
+from shared.grid import chain_to, grid_graph
 
 
 class Geodesic:
@@ -124,12 +124,7 @@ class Geodesic:
             raise ValueError(
                 f"scene {self.scene.seed}: no free path from {self.xy_of([a])[0].round(2).tolist()} to the target"
             )
-        node = int(targets[np.argmin(dist[targets])])
-        chain = [node]
-        while node != a:
-            node = int(pred[node])
-            chain.append(node)
-        return self.xy_of(np.array(chain[::-1]))
+        return self.xy_of(np.array(chain_to(pred, int(targets[np.argmin(dist[targets])]))))
 
 
 def path_length(xy: np.ndarray) -> float:

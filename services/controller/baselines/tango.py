@@ -13,7 +13,7 @@ from scipy.sparse.csgraph import dijkstra
 from services.controller.baselines import path_waypoints
 from services.controller.baselines.robohop import robohop_waypoints
 from shared.bev import BevBuilder, BevParams, GridSpec
-from shared.grid import grid_graph
+from shared.grid import chain_to, grid_graph
 from shared.messages import CameraFrame, Guidance
 
 TANGO_GRID = GridSpec(cell=0.125, forward=10.0, behind=0.25, lateral=5.0)
@@ -79,10 +79,7 @@ class Tango:
         target = int(nodes[int(np.argmin(d2))])
         if target == node[sr, sc]:
             return TangoResult(robohop_waypoints(g), True, goal)
-        path = [target]
-        while pred[path[-1]] >= 0:
-            path.append(int(pred[path[-1]]))
-        path = path[::-1]
+        path = chain_to(pred, target)
         flat_x, flat_y = np.zeros(len(nodes)), np.zeros(len(nodes))
         flat_x[nodes], flat_y[nodes] = gx, gy
         xy = np.stack([flat_x[path], flat_y[path]], axis=1)
