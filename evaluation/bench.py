@@ -145,6 +145,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
             "method": job.method,
             "scene_seed": job.scene_seed,
             "task": job.task,
+            **_regime(opts, method),
         }
     sim, geo = w.scene(job.scene_seed)
     ep, bias = job.variant(base)
@@ -208,16 +209,23 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         out = opts.out_dir / "trajectories" / f"{job.key.replace('|', '_')}.png"
         out.parent.mkdir(parents=True, exist_ok=True)
         plot_trajectory(w.scene_obj, ep, res, out)
-    row = {"key": job.key, **res.row(), "noise_deg": job.noise_deg}
-    if opts.scene_version != 1 or opts.localizer != "pose":  # rows of the first regime lack them
-        row |= {"scene_version": opts.scene_version, "localize": opts.localizer}
-        if weights is not None:
-            row["weights"] = str(weights.relative_to(method_registry.WEIGHTS.parent))
-    if opts.perception != "gt":
-        row |= {"perception": opts.perception, "place": opts.place}
-    if method.refine and opts.path_fallback != "off":
-        row["path_fallback"] = opts.path_fallback
+    row = {"key": job.key, **res.row(), "noise_deg": job.noise_deg, **_regime(opts, method)}
+    if "scene_version" in row and weights is not None:
+        row["weights"] = str(weights.relative_to(method_registry.WEIGHTS.parent))
     return row
+
+
+def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
+    """The settings a row was made under, as `done_keys` compares them; error rows carry them
+    too, so a resumed run judges them like the others."""
+    out: dict = {}
+    if opts.scene_version != 1 or opts.localizer != "pose":  # rows of the first regime lack them
+        out |= {"scene_version": opts.scene_version, "localize": opts.localizer}
+    if opts.perception != "gt":
+        out |= {"perception": opts.perception, "place": opts.place}
+    if method.refine and opts.path_fallback != "off":
+        out["path_fallback"] = opts.path_fallback
+    return out
 
 
 def _run_job_star(args: tuple[Job, BenchOptions]) -> dict:

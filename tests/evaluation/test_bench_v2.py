@@ -119,3 +119,27 @@ def test_version_2_goals_are_always_in_the_map(tmp_path):
         np.testing.assert_array_equal(first.start_pose, kept[0].start_pose)
     finally:
         sim.close()
+
+
+def test_error_rows_carry_the_regime_and_resume(tmp_path, monkeypatch):
+    """An episode that cannot run is still a row of its run's regime: resuming that run keeps
+    it (it is not refused as another regime's)."""
+    from evaluation.bench import _Worker
+    from services.sim.episodes import EpisodeError
+
+    class NoEpisodes(_Worker):
+        def episode(self, *_a):
+            raise EpisodeError("no start 5 m from any goal")
+
+    monkeypatch.setattr("evaluation.bench._W", NoEpisodes(scene_version=2))
+    opts = BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="blocked")
+    row = run_job(Job("main", "intentreact", SEED, "imitate"), opts)
+    assert row["error"] == "no start 5 m from any goal"
+    assert (row["scene_version"], row["localize"], row["path_fallback"]) == (
+        2,
+        "position",
+        "blocked",
+    )
+    results = tmp_path / "results.jsonl"
+    results.write_text(json.dumps(row) + "\n")
+    assert done_keys(results, opts) == {row["key"]}
