@@ -21,6 +21,8 @@ from evaluation.experiments import EXPERIMENTS, jobs  # noqa: E402
 from shared.conventions import parse_seeds  # noqa: E402
 
 IGNORED = ("wall_s",)
+# the committed reference rows were made before the safety layer's spin escape existed
+COMMITTED = {"escape": False}
 
 
 def rows_by_key(path: Path, seeds: set[int]) -> dict[str, dict]:
@@ -54,7 +56,9 @@ def main() -> None:
     seeds = parse_seeds(a.seeds)
     out = a.out or Path(tempfile.mkdtemp(prefix="ir-reproduce-"))
     t0 = time.time()
-    results = run_bench(jobs(EXPERIMENTS, seeds), BenchOptions(out_dir=out, workers=a.workers))
+    results = run_bench(
+        jobs(EXPERIMENTS, seeds), BenchOptions(out_dir=out, workers=a.workers, **COMMITTED)
+    )
     reference = rows_by_key(a.reference, set(seeds))
     problems = compare(reference, rows_by_key(results, set(seeds)))
     print(

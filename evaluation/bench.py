@@ -34,6 +34,7 @@ class BenchOptions:
     place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) | "vlad" (VLAD-PR)
     # the refinement's free-path fallback (methods that refine); "off": the paper's alone
     path_fallback: str = "off"
+    escape: bool = True  # the safety layer's spin escape; rows made without it lack "escape"
 
     def __post_init__(self) -> None:
         if self.path_fallback not in ("off", "stuck", "blocked"):
@@ -165,6 +166,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         perception=opts.perception,
         place=opts.place,
         path_fallback=opts.path_fallback,
+        escape=opts.escape,
     )
     weights = method.weights_for(opts.scene_version)
     if opts.distributed:
@@ -225,6 +227,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out |= {"perception": opts.perception, "place": opts.place}
     if method.refine and opts.path_fallback != "off":
         out["path_fallback"] = opts.path_fallback
+    if method.refine and opts.escape:
+        out["escape"] = True
     return out
 
 
@@ -264,8 +268,8 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
 
 
 def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
-    """Rows of a method that refines must share this run's path fallback (the others do not
-    depend on it)."""
+    """Rows of a method that refines must share this run's path fallback and spin escape (the
+    others do not depend on them); rows made before the escape existed ran without it."""
     try:
         refines = method_registry.get(row.get("method", "")).refine
     except ValueError:
@@ -275,6 +279,14 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
         raise SystemExit(
             f"{results} holds {row['method']} rows refined with path fallback {theirs!r}; "
             f"this run uses {opts.path_fallback!r}: use another --out (or --path-fallback {theirs})"
+        )
+    escaped = bool(row.get("escape", False))
+    if refines and escaped != opts.escape:
+        flag = "--escape" if escaped else "--no-escape"
+        raise SystemExit(
+            f"{results} holds {row['method']} rows made {'with' if escaped else 'without'} the "
+            f"spin escape; this run is {'with' if opts.escape else 'without'} it: use another "
+            f"--out (or {flag})"
         )
 
 

@@ -52,6 +52,11 @@ def bench(
         help="the BEV refinement's free-path fallback (IR_SAFETY_PATH_FALLBACK): off (the "
         "paper's refinement alone), blocked (before the side search) or stuck",
     ),
+    escape: bool = typer.Option(
+        True,
+        help="the safety layer's spin escape (IR_SAFETY_ESCAPE_TURNS): after a full turn on "
+        "the spot without progress, drive 1 m toward the most open direction in view",
+    ),
 ) -> None:
     """Run the paper's experiments in lock-step, in-process; resumes an interrupted run."""
     from evaluation.bench import BenchOptions, run_bench
@@ -81,6 +86,7 @@ def bench(
             perception=perception,
             place=place,
             path_fallback=path_fallback,
+            escape=escape,
         ),
     )
     from evaluation import report

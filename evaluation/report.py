@@ -271,6 +271,39 @@ def headline(rows: list[dict]) -> list[tuple[str, float | None, float]]:
     return out + [("Opposite 180°", o180, 10.0)]
 
 
+def contact_rates(rows: list[dict]) -> dict[tuple[str, str], tuple[float, float, int]]:
+    """(method, task) -> (% of episodes with any step in contact, mean contact steps, N)."""
+    out = {}
+    for (m, t), group in group_rows(rows, ("method", "task")).items():
+        hits = [int(r.get("collisions", 0)) for r in group if "success" in r]
+        if hits:
+            share = 100.0 * sum(h > 0 for h in hits) / len(hits)
+            out[m, t] = (share, sum(hits) / len(hits), len(hits))
+    return out
+
+
+def _contact_table(main_rows: list[dict], header: list[str]) -> list[str]:
+    """Contacts beside success: the simulator lets a base slide along what it touches and
+    success does not look at it, so a method that touches the walls is not told apart by
+    SR or SPL alone."""
+    rates = contact_rates(main_rows)
+    body = [
+        [m]
+        + [
+            DASH if (m, t) not in rates else f"{rates[m, t][0]:.0f} % · {rates[m, t][1]:.1f}"
+            for t in MAIN_TASKS
+        ]
+        for m in MAIN_METHODS
+    ]
+    return [
+        "",
+        "Contact: episodes with any step in contact with an obstacle (%) · mean contact steps "
+        "per episode. The simulator lets the base slide along what it touches and success "
+        "ignores it.",
+        "",
+    ] + _table(header, body)
+
+
 def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) -> Path:
     """tables.md: headline, main (Table I), Opposite, intent noise (Table II), ablation; the
     main and Opposite tables with intervals and paired differences. A comparison whose two
@@ -316,6 +349,7 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
     md += _table(["Method"] + [TASK_TITLES[t] for t in MAIN_TASKS], body)
     main_rows = [r for r in rows if r["experiment"] == "main"]
     header = ["Method"] + [TASK_TITLES[t] for t in MAIN_TASKS]
+    md += _contact_table(main_rows, header)
     md += _ci_table(main_rows, "task", MAIN_TASKS, header, ("sr", "spl"))
     md += [""] + _paired_section("main", [(t, TASK_TITLES[t]) for t in MAIN_TASKS], sr, spl)
 

@@ -9,6 +9,8 @@ from pydantic_settings import SettingsConfigDict
 
 from shared.service import ServiceConfig
 
+ESCAPE_TURNS = 1.0  # the spin escape's default trigger: one full turn on the spot
+
 
 class SafetyConfig(ServiceConfig):
     """Every knob of BEV, refinement, control law and watchdog. Defaults fit the default
@@ -46,6 +48,10 @@ class SafetyConfig(ServiceConfig):
     path_fallback: Literal["off", "stuck", "blocked"] = "off"
     path_reach: float = Field(3.0, gt=0)  # its target: this far along the waypoint's direction
     path_toward: Literal["waypoint", "intent"] = "waypoint"  # or along the intent, where valid
+    # the spin escape: after `escape_turns` full turns on the spot without `escape_m` of
+    # progress, drive `escape_m` toward the most open direction in view (0 turns: never)
+    escape_turns: float = Field(ESCAPE_TURNS, ge=0)
+    escape_m: float = Field(1.0, gt=0)
     # control law (ObjectReact's): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)
     k_v: float = Field(1.0, gt=0)
     k_w: float = Field(1.0, gt=0)

@@ -2,6 +2,12 @@
 waypoint -> velocity command; a watchdog stops the robot when inputs go stale or the
 controller's liveliness token disappears, and lets it drive again when they return.
 
+A spin escape breaks the one loop the refinement cannot: the controller asks for a direction
+beside a wall, the refinement turns toward the open side, the controller asks back, and the
+robot turns on the spot for the rest of the episode. After one full turn on the spot without
+1 m of progress it drives 1 m toward the most open direction in view, then follows the
+controller again.
+
 Freshness is judged by receive time (`now` of the runtime), not by the upstream stamps, so
 clock offsets between hosts cannot make stale input look fresh. The camera pose of a frame is
 taken as the robot pose (camera on the robot's vertical axis)."""
@@ -19,7 +25,7 @@ from services.safety.config import SafetyConfig
 from services.safety.control_law import Limits, control_law
 from services.safety.local_path import PathParams
 from services.safety.memory import ObstacleMemory, Odometry
-from services.safety.refine import RefineParams, refine_waypoint
+from services.safety.refine import Refinement, RefineParams, free_distance, refine_waypoint
 from shared import keys
 from shared.bev import Bev, BevBuilder, BevParams, GridSpec
 from shared.messages import CameraFrame, Message, VelocityCommand, Waypoints
@@ -79,6 +85,8 @@ class SafetyLogic(Logic):
         self.hold = ""  # why the robot is held still (no plan), logged once per reason
         self._previous = (0.0, 0.0)
         self._spun = 0.0  # radians turned on the spot since the robot last translated
+        self._moved = self._turned = self._escape_left = 0.0  # the spin escape's state
+        self._esc_stamp: float | None = None
         self._last_stamp: float | None = None
         self._frame_seq: int | None = None
         self._pending: Waypoints | None = None  # waypoints whose own frame is not here yet
@@ -227,6 +235,8 @@ class SafetyLogic(Logic):
         if not self.cfg.refine:
             return self._unrefined(wp, raw)
         ref = refine_waypoint(self.bev, raw, self.refine_params, self._toward(wp))
+        if self.cfg.escape_turns > 0:
+            ref = self._escape(ref, wp.stamp)
         if ref.stopped:
             return self._stop(ref.reason, now, raw)
         v, w = self._control(wp, ref.waypoint, ref.turn_in_place)
@@ -246,6 +256,37 @@ class SafetyLogic(Logic):
             reason=reason,
             bev=self._bev_image(),
         )
+
+    def _escape(self, ref: Refinement, stamp: float) -> Refinement:
+        """After `escape_turns` full turns on the spot without `escape_m` of progress, drive
+        `escape_m` toward the most open direction in view (free for up to 2 m within +-60 deg,
+        of equals the first from the right; +-30 deg once under way), then hand back to `ref`.
+        Turns and progress are integrated from the commands sent and the waypoints' stamps.
+        Where no direction is free for `min_distance` the escape ends and `ref` stands."""
+        v_prev, w_prev = self._previous
+        dt = 0.0 if self._esc_stamp is None else max(0.0, stamp - self._esc_stamp)
+        self._esc_stamp = stamp
+        self._moved += v_prev * dt
+        if v_prev < 0.05:
+            self._turned += abs(w_prev) * dt
+        if self._escape_left > 0.0:
+            self._escape_left -= v_prev * dt
+        elif self._moved >= self.cfg.escape_m:
+            self._moved = self._turned = 0.0
+        if self._escape_left <= 0.0 and self._turned >= 2.0 * np.pi * self.cfg.escape_turns:
+            self._escape_left, self._moved, self._turned = self.cfg.escape_m, 0.0, 0.0
+        if self._escape_left <= 0.0:
+            return ref
+        span = 30.0 if self._escape_left < self.cfg.escape_m else 60.0
+        angles = np.radians(np.arange(-span, span + 1e-9, 5.0))
+        dists = free_distance(self.bev, angles, 2.0)
+        k = int(np.argmax(dists))
+        if dists[k] < self.refine_params.min_distance:
+            self._escape_left = 0.0
+            return ref
+        a, d = float(angles[k]), float(min(dists[k], 1.0))
+        turn = abs(a) > np.radians(self.refine_params.drive_deg)
+        return Refinement((d * np.cos(a), d * np.sin(a)), True, False, turn, "escape")
 
     def _toward(self, wp: Waypoints) -> float | None:
         """The direction the free-path fallback heads for: the intent's when so configured

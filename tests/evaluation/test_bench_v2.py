@@ -32,6 +32,8 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
     assert "weights" not in rows[0] and rows[1]["weights"] == "weights/v2/intentreact.pt"
     # the paper's refinement alone: no row names a path fallback
     assert "path_fallback" not in rows[0] and "path_fallback" not in rows[1]
+    # the spin escape is on by default and named on the rows of methods that refine
+    assert "escape" not in rows[0] and rows[1]["escape"] is True
     fallback = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=15, path_fallback="stuck")
     for m, refines in (("robohop", False), ("intentreact", True)):
         row = run_job(Job("main", m, SEED, "imitate"), fallback)
@@ -62,7 +64,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     regime = {"scene_version": 2, "localize": "position"}
     rows = [
         {"key": "t", "method": "tango", **regime},  # no refinement: any fallback may resume
-        {"key": "i", "method": "intentreact", **regime},  # refined by the paper's alone
+        {"key": "i", "method": "intentreact", "escape": True, **regime},  # paper's + escape
         {"key": "e", "method": "retired", "error": "x", **regime},  # unknown: not judged
     ]
     results.write_text("".join(json.dumps(r) + "\n" for r in rows))
@@ -70,6 +72,14 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     blocked = BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="blocked")
     with pytest.raises(SystemExit, match="path fallback 'off'.*this run uses 'blocked'"):
         done_keys(results, blocked)
+    # rows made before the spin escape (no "escape") are never mixed with rows made with it
+    with pytest.raises(SystemExit, match="rows made with the spin escape.*--escape"):
+        done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2, escape=False))
+    older = tmp_path / "older.jsonl"
+    older.write_text(json.dumps({"key": "o", "method": "intentreact", **regime}) + "\n")
+    with pytest.raises(SystemExit, match="made without the spin escape.*--no-escape"):
+        done_keys(older, BenchOptions(out_dir=tmp_path, scene_version=2))
+    assert done_keys(older, BenchOptions(out_dir=tmp_path, scene_version=2, escape=False)) == {"o"}
     # and the setting reaches the safety service's config
     from evaluation import methods
     from evaluation.stack import StackOptions, service_configs
@@ -81,6 +91,10 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "stuck")  # the bench's setting wins
     cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions())
     assert cfgs["safety"].path_fallback == "off"
+    assert cfgs["safety"].escape_turns == 1.0
+    no_escape = StackOptions(escape=False)
+    cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, no_escape)
+    assert cfgs["safety"].escape_turns == 0.0
 
 
 def test_version_2_goals_are_always_in_the_map(tmp_path):

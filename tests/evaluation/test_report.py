@@ -329,3 +329,17 @@ def test_tables_of_estimated_runs_compare_gt_pr_and_list_both_localisers(tmp_pat
     assert "| intentreact | 50.0 / 25.0 / 50.0" in main  # the VLAD-PR row is not mixed in
     learned = text.split("## Learned perception")[1]
     assert "intentreact (GT-PR)" in learned and "intentreact (VLAD-PR) | 100.0" in learned
+
+
+def test_contact_table_golden(rows, tmp_path):
+    """Share of main episodes with any contact step, and mean contact steps, per cell."""
+    rows = [dict(r) for r in rows]
+    main_ir = [r for r in rows if r["experiment"] == "main" and r["method"] == "intentreact"]
+    for r, c in zip(main_ir, (0, 3, 9), strict=True):
+        r["collisions"] = c
+    from evaluation.report import contact_rates
+
+    assert contact_rates(main_ir)["intentreact", "imitate"] == pytest.approx((200 / 3, 4.0, 3))
+    lines = write_tables(rows, tmp_path / "tables.md").read_text().splitlines()
+    assert "| intentreact | 67 % · 4.0 | – | – | – |" in lines
+    assert "| objectreact | 0 % · 0.0 | – | – | – |" in lines

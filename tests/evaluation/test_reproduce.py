@@ -33,7 +33,7 @@ def test_committed_rows_are_reproduced(tmp_path, monkeypatch):
     monkeypatch.setattr("evaluation.bench._W", _Worker())
     fresh = {}
     for job in JOBS:
-        row = run_job(job, BenchOptions(out_dir=tmp_path))
+        row = run_job(job, BenchOptions(out_dir=tmp_path, **reproduce.COMMITTED))
         fresh[row["key"]] = {k: v for k, v in row.items() if k not in reproduce.IGNORED}
     wanted = {k: reference[k] for k in fresh}
     assert reproduce.compare(wanted, fresh) == []

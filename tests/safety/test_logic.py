@@ -183,3 +183,39 @@ def test_teleop_goes_through_the_limits_the_arc_check_and_the_watchdog() -> None
     cmd = only_cmd(logic.handle(keys.TELEOP, VelocityCommand(v=0.5, w=0.0), 0.3))
     assert cmd.v < 0.5 and cmd.reason == "teleop+slowed"  # wall ahead
     assert only_cmd(logic.tick(0.9)).stopped  # the operator went quiet: stop
+
+
+def spin(logic: SafetyLogic, boxes: list[Box], steps: int, t0: int = 0) -> list[VelocityCommand]:
+    """`steps` control steps of 0.25 s with the waypoint behind-left (the controller asks to
+    turn round) and the same view each time: the robot turns on the spot."""
+    out = []
+    for k in range(t0, t0 + steps):
+        t = 0.25 * k
+        logic.handle(keys.FRAME, camera(boxes, k + 1, t), t)
+        out.append(only_cmd(logic.handle(keys.WAYPOINTS, waypoints(-1.0, 0.5, k + 1, t), t)))
+    return out
+
+
+def test_a_full_turn_on_the_spot_without_progress_triggers_the_escape() -> None:
+    """One full turn (2 pi at w = 1 rad/s: 26 steps of 0.25 s) and no progress: the robot
+    drives escape_m toward the most open direction in view, then the controller's waypoints
+    are followed again; with escape_turns = 0 it keeps turning."""
+    side = [Box(0.3, 3.0, -3.0, -0.6)]  # the right side blocked, ahead and left open
+    cmds = spin(SafetyLogic(SafetyConfig()), side, 60)
+    reasons = [c.reason.split("+")[0] for c in cmds]
+    first = reasons.index("escape")
+    assert 25 <= first <= 30 and set(reasons[:first]) == {"rotate"}
+    escape = [c for c in cmds[first:] if c.reason.startswith("escape")]
+    driven = sum(0.25 * c.v for c in escape)
+    assert 0.9 <= driven <= 1.2  # escape_m = 1 m, then back to the controller's waypoints
+    assert all(c.refined_waypoint[1] >= -0.6 for c in escape)  # never into the blocked side
+    assert reasons[-1] == "rotate"
+    never = spin(SafetyLogic(SafetyConfig(escape_turns=0.0)), side, 60)
+    assert {c.reason for c in never} == {"rotate"}
+
+
+def test_no_escape_where_nothing_is_open() -> None:
+    wall = [Box(0.3, 0.4, -5.0, 5.0)]  # a wall across the view, 0.3 m ahead
+    cmds = spin(SafetyLogic(SafetyConfig()), wall, 40)
+    assert not any(c.reason.startswith("escape") for c in cmds)
+    assert all(c.v == 0.0 for c in cmds)
