@@ -64,10 +64,9 @@ def path_toward(bev: Bev, theta: float, params: PathParams | None = None) -> Loc
     dist, pred = dijkstra(graph, indices=node[start], return_predecessors=True, limit=bound)
     tx, ty = p.reach * math.cos(theta), p.reach * math.sin(theta)
     fx, fy = cx[free], cy[free]  # node indices are the free cells in row-major order
-    length = dist
     to_target = np.hypot(fx - tx, fy - ty)
-    ends = np.isfinite(length) & seen[free]
-    cost = np.where(ends, to_target + p.detour_weight * length, np.inf)
+    ends = np.isfinite(dist) & seen[free]
+    cost = np.where(ends, to_target + p.detour_weight * dist, np.inf)
     best = int(np.argmin(cost))
     gain = p.reach - float(to_target[best])
     if not np.isfinite(cost[best]) or gain < p.min_gain:
@@ -75,7 +74,7 @@ def path_toward(bev: Bev, theta: float, params: PathParams | None = None) -> Loc
     chain = chain_to(pred, best)
     path = np.stack([fx[chain], fy[chain]], axis=1)
     path[0] = (0.0, 0.0)
-    return LocalPath(path, length[chain], gain, free)
+    return LocalPath(path, dist[chain], gain, free)
 
 
 def steer_point(bev: Bev, found: LocalPath, lookahead: float) -> tuple[float, float]:

@@ -86,7 +86,6 @@ class SafetyLogic(Logic):
         self._previous = (0.0, 0.0)
         self._spun = 0.0  # radians turned on the spot since the robot last translated
         self._moved = self._turned = self._escape_left = 0.0  # the spin escape's state
-        self._esc_stamp: float | None = None
         self._last_stamp: float | None = None
         self._frame_seq: int | None = None
         self._pending: Waypoints | None = None  # waypoints whose own frame is not here yet
@@ -261,11 +260,12 @@ class SafetyLogic(Logic):
         """After `escape_turns` full turns on the spot without `escape_m` of progress, drive
         `escape_m` toward the most open direction in view (free for up to 2 m within +-60 deg,
         of equals the first from the right; +-30 deg once under way), then hand back to `ref`.
-        Turns and progress are integrated from the commands sent and the waypoints' stamps.
+        Turns and progress are integrated from the last command sent over the time since the
+        waypoints it answered (`_last_stamp`, which `_control` moves on after this; a step
+        that stopped sent (0, 0), so the interval it leaves uncounted adds nothing).
         Where no direction is free for `min_distance` the escape ends and `ref` stands."""
         v_prev, w_prev = self._previous
-        dt = 0.0 if self._esc_stamp is None else max(0.0, stamp - self._esc_stamp)
-        self._esc_stamp = stamp
+        dt = 0.0 if self._last_stamp is None else max(0.0, stamp - self._last_stamp)
         self._moved += v_prev * dt
         if v_prev < 0.05:
             self._turned += abs(w_prev) * dt
