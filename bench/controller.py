@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from services.controller.costmap import build_costmap
-from services.controller.model import ModelConfig, WaypointNet, load_checkpoint
+from services.controller.model import ModelConfig, WaypointNet, frozen, load_checkpoint
 from training.dataset import TensorData
 from training.synthetic import make_synthetic
 
@@ -52,24 +52,39 @@ def main() -> None:
             "untrained width-32 film",
         )
     inst, ids, dist = frame(rng)
-    cm_t, inf_t, both_t = [], [], []
+    net = frozen(model)  # what the controller runs
+    cm_t, inf_t, both_t, eager_t = [], [], [], []
     z, rem = torch.tensor([[0.0, 1.0]]), torch.tensor([5.0])
     with torch.inference_mode():
         for i in range(args.iters + 20):
             t0 = time.perf_counter()
             cmap = build_costmap(inst, ids, dist, 1000.0)
             t1 = time.perf_counter()
-            model(torch.from_numpy(cmap)[None], z, rem)
+            x = torch.from_numpy(cmap)[None]
+            out = net(x, z, rem)
             t2 = time.perf_counter()
+            ref = model(x, z, rem)  # the module itself, interleaved: same load for both
+            t3 = time.perf_counter()
+            if not torch.equal(out, ref):
+                raise SystemExit("the frozen network's waypoints differ from the module's")
             if i >= 20:  # warm-up excluded
                 cm_t.append(t1 - t0)
                 inf_t.append(t2 - t1)
                 both_t.append(t2 - t0)
-    for label, ts in (("costmap", cm_t), ("inference", inf_t), ("costmap+inference", both_t)):
+                eager_t.append(t3 - t2)
+    rows = (
+        ("costmap", cm_t),
+        ("inference", inf_t),
+        ("costmap+inference", both_t),
+        ("inference, module", eager_t),
+    )
+    for label, ts in rows:
         p50, p99 = percentiles(ts)
         print(
             f"{label:18s} p50={p50:.3f} ms p99={p99:.3f} ms  ({name}, batch 1, {args.threads} threads)"
         )
+    ratio = percentiles(eager_t)[0] / percentiles(inf_t)[0]
+    print(f"frozen network: {ratio:.2f}x faster than the module (p50), same waypoints bit for bit")
 
     cfg = model.cfg
     train_model = WaypointNet(cfg)

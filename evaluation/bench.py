@@ -16,6 +16,7 @@ from tqdm import tqdm
 
 from evaluation import methods as method_registry
 from evaluation.experiments import Job
+from services.safety.config import ESCAPE_TOWARD
 
 log = logging.getLogger("intentreact.bench")
 
@@ -35,10 +36,14 @@ class BenchOptions:
     # the refinement's free-path fallback (methods that refine); "off": the paper's alone
     path_fallback: str = "off"
     escape: bool = True  # the safety layer's spin escape; rows made without it lack "escape"
+    # where the escape heads; rows of the most open direction (the first escape) lack it
+    escape_toward: str = ESCAPE_TOWARD
 
     def __post_init__(self) -> None:
         if self.path_fallback not in ("off", "stuck", "blocked"):
             raise ValueError(f"path_fallback={self.path_fallback!r}: choose off, stuck or blocked")
+        if self.escape_toward not in ("open", "intent", "path"):
+            raise ValueError(f"escape_toward={self.escape_toward!r}: choose open, intent or path")
         if self.perception not in ("gt", "estimated"):
             raise ValueError(f"perception={self.perception!r}: choose gt or estimated")
         if self.place not in ("gt", "vlad"):
@@ -167,6 +172,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         place=opts.place,
         path_fallback=opts.path_fallback,
         escape=opts.escape,
+        escape_toward=opts.escape_toward,
     )
     weights = method.weights_for(opts.scene_version)
     if opts.distributed:
@@ -229,6 +235,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out["path_fallback"] = opts.path_fallback
     if method.refine and opts.escape:
         out["escape"] = True
+        if opts.escape_toward != "open":
+            out["escape_toward"] = opts.escape_toward
     return out
 
 
@@ -287,6 +295,12 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
             f"{results} holds {row['method']} rows made {'with' if escaped else 'without'} the "
             f"spin escape; this run is {'with' if opts.escape else 'without'} it: use another "
             f"--out (or {flag})"
+        )
+    toward = row.get("escape_toward", "open")
+    if refines and escaped and opts.escape and toward != opts.escape_toward:
+        raise SystemExit(
+            f"{results} holds {row['method']} rows whose spin escape heads {toward!r}; this "
+            f"run's heads {opts.escape_toward!r}: use another --out (or --escape-toward {toward})"
         )
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from evaluation.experiments import EXPERIMENTS, jobs
+from services.safety.config import ESCAPE_TOWARD
 from shared.conventions import EVAL_SEED_START, parse_seeds
 
 
@@ -55,7 +56,13 @@ def bench(
     escape: bool = typer.Option(
         True,
         help="the safety layer's spin escape (IR_SAFETY_ESCAPE_TURNS): after a full turn on "
-        "the spot without progress, drive 1 m toward the most open direction in view",
+        "the spot without progress, drive 1 m away (where: --escape-toward)",
+    ),
+    escape_toward: str = typer.Option(
+        ESCAPE_TOWARD,
+        help="where the spin escape heads (IR_SAFETY_ESCAPE_TOWARD): open (the most open "
+        "direction in view), intent (the open direction nearest the intent) or path (along "
+        "the free BEV path toward the intent)",
     ),
 ) -> None:
     """Run the paper's experiments in lock-step, in-process; resumes an interrupted run."""
@@ -87,6 +94,7 @@ def bench(
             place=place,
             path_fallback=path_fallback,
             escape=escape,
+            escape_toward=escape_toward,
         ),
     )
     from evaluation import report

@@ -14,7 +14,7 @@ from services.perception.config import PerceptionConfig
 from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
-from services.safety.config import ESCAPE_TURNS, SafetyConfig
+from services.safety.config import ESCAPE_TOWARD, ESCAPE_TURNS, SafetyConfig
 from services.safety.logic import SafetyLogic
 from services.sim.episodes import Episode
 from services.sim.traversal import render_traversal
@@ -37,6 +37,7 @@ class StackOptions:
     # the refinement's free-path fallback (methods that refine): "off" = the paper's alone
     path_fallback: str = "off"
     escape: bool = True  # the safety layer's spin escape (methods that refine)
+    escape_toward: str = ESCAPE_TOWARD  # where it heads: open | intent | path
 
 
 def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
@@ -112,6 +113,7 @@ def service_configs(
             refine=method.refine,
             path_fallback=opts.path_fallback,
             escape_turns=ESCAPE_TURNS if opts.escape else 0.0,
+            escape_toward=opts.escape_toward,
             **timeouts,
             **pose_source,
             **common,

@@ -6,6 +6,8 @@ One file, nanoGPT style. `conditioning` picks the variant: "none" (the ObjectRea
 
 from __future__ import annotations
 
+import warnings
+import weakref
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -236,6 +238,29 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         data=payload.get("data", {}),
         metrics=payload.get("metrics", {}),
     )
+
+
+_FROZEN: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> (versions, frozen)
+
+
+def frozen(model: WaypointNet) -> torch.jit.ScriptModule:
+    """`model` traced and frozen for batch-1 inference: made once per model, and again when
+    its weights have changed in place since (each parameter's version counter). Tracing
+    records the same operations in the same order and freezing inlines the weights as
+    constants, so the waypoints equal the module's bit for bit; what goes is the Python of
+    the module calls (about a third of the inference on one thread, docs/performance.md)."""
+    versions = tuple(p._version for p in model.parameters())
+    hit = _FROZEN.get(model)
+    if hit is not None and hit[0] == versions:
+        return hit[1]
+    cfg = model.cfg
+    example = (torch.zeros(1, cfg.in_channels, 60, 80), torch.tensor([[1.0, 0.0]]), torch.zeros(1))
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)  # the shape asserts
+        warnings.simplefilter("ignore", DeprecationWarning)  # torch.jit, on the pinned torch
+        net = torch.jit.freeze(torch.jit.trace(model.eval(), example))
+    _FROZEN[model] = (versions, net)
+    return net
 
 
 def count_summary(cfg: ModelConfig) -> str:

@@ -10,6 +10,8 @@ from pydantic_settings import SettingsConfigDict
 from shared.service import ServiceConfig
 
 ESCAPE_TURNS = 1.0  # the spin escape's default trigger: one full turn on the spot
+ESCAPE_TOWARD = "path"  # where the spin escape heads by default (SafetyConfig.escape_toward)
+EscapeToward = Literal["open", "intent", "path"]
 
 
 class SafetyConfig(ServiceConfig):
@@ -49,9 +51,13 @@ class SafetyConfig(ServiceConfig):
     path_reach: float = Field(3.0, gt=0)  # its target: this far along the waypoint's direction
     path_toward: Literal["waypoint", "intent"] = "waypoint"  # or along the intent, where valid
     # the spin escape: after `escape_turns` full turns on the spot without `escape_m` of
-    # progress, drive `escape_m` toward the most open direction in view (0 turns: never)
+    # progress, drive `escape_m` away from there (0 turns: never)
     escape_turns: float = Field(ESCAPE_TURNS, ge=0)
     escape_m: float = Field(1.0, gt=0)
+    # where it heads: along the free BEV path toward the intent ("path", the default: +14.7
+    # SR, +12.7 SPL paired over 480 validation episodes against "open"), the most open
+    # direction in view ("open", the first escape), or the open direction nearest the intent
+    escape_toward: EscapeToward = ESCAPE_TOWARD
     # control law (ObjectReact's): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)
     k_v: float = Field(1.0, gt=0)
     k_w: float = Field(1.0, gt=0)

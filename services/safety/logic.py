@@ -5,8 +5,9 @@ controller's liveliness token disappears, and lets it drive again when they retu
 A spin escape breaks the one loop the refinement cannot: the controller asks for a direction
 beside a wall, the refinement turns toward the open side, the controller asks back, and the
 robot turns on the spot for the rest of the episode. After one full turn on the spot without
-1 m of progress it drives 1 m toward the most open direction in view, then follows the
-controller again.
+1 m of progress it drives 1 m along the free BEV path toward the intent (`escape_toward`;
+or toward the most open direction in view, or the open one nearest the intent), then follows
+the controller again.
 
 Freshness is judged by receive time (`now` of the runtime), not by the upstream stamps, so
 clock offsets between hosts cannot make stale input look fresh. The camera pose of a frame is
@@ -25,7 +26,13 @@ from services.safety.config import SafetyConfig
 from services.safety.control_law import Limits, control_law
 from services.safety.local_path import PathParams
 from services.safety.memory import ObstacleMemory, Odometry
-from services.safety.refine import Refinement, RefineParams, free_distance, refine_waypoint
+from services.safety.refine import (
+    Refinement,
+    RefineParams,
+    follow_path,
+    free_distance,
+    refine_waypoint,
+)
 from shared import keys
 from shared.bev import Bev, BevBuilder, BevParams, GridSpec
 from shared.messages import CameraFrame, Message, VelocityCommand, Waypoints
@@ -235,7 +242,7 @@ class SafetyLogic(Logic):
             return self._unrefined(wp, raw)
         ref = refine_waypoint(self.bev, raw, self.refine_params, self._toward(wp))
         if self.cfg.escape_turns > 0:
-            ref = self._escape(ref, wp.stamp)
+            ref = self._escape(ref, wp)
         if ref.stopped:
             return self._stop(ref.reason, now, raw)
         v, w = self._control(wp, ref.waypoint, ref.turn_in_place)
@@ -256,15 +263,20 @@ class SafetyLogic(Logic):
             bev=self._bev_image(),
         )
 
-    def _escape(self, ref: Refinement, stamp: float) -> Refinement:
+    def _escape(self, ref: Refinement, wp: Waypoints) -> Refinement:
         """After `escape_turns` full turns on the spot without `escape_m` of progress, drive
-        `escape_m` toward the most open direction in view (free for up to 2 m within +-60 deg,
-        of equals the first from the right; +-30 deg once under way), then hand back to `ref`.
+        `escape_m` where `escape_toward` says, then hand back to `ref`: "path" steers along
+        the shortest free BEV path toward a point 3 m along the intent (the free-path
+        fallback's planner and steer point); "open" (and "path" where no such path exists)
+        toward the most open direction in view (free for up to 2 m within +-60 deg, of equals
+        the first from the right; +-30 deg once under way); "intent" toward the direction
+        free for 1 m (or the most open, if shorter) nearest the intent.
         Turns and progress are integrated from the last command sent over the time since the
         waypoints it answered (`_last_stamp`, which `_control` moves on after this; a step
         that stopped sent (0, 0), so the interval it leaves uncounted adds nothing).
         Where no direction is free for `min_distance` the escape ends and `ref` stands."""
         v_prev, w_prev = self._previous
+        stamp = wp.stamp
         dt = 0.0 if self._last_stamp is None else max(0.0, stamp - self._last_stamp)
         self._moved += v_prev * dt
         if v_prev < 0.05:
@@ -277,6 +289,11 @@ class SafetyLogic(Logic):
             self._escape_left, self._moved, self._turned = self.cfg.escape_m, 0.0, 0.0
         if self._escape_left <= 0.0:
             return ref
+        intent = self._intent_bearing(wp)
+        if self.cfg.escape_toward == "path" and intent is not None:
+            found = follow_path(self.bev, intent, self.refine_params, "escape")
+            if found is not None:
+                return found
         span = 30.0 if self._escape_left < self.cfg.escape_m else 60.0
         angles = np.radians(np.arange(-span, span + 1e-9, 5.0))
         dists = free_distance(self.bev, angles, 2.0)
@@ -284,17 +301,24 @@ class SafetyLogic(Logic):
         if dists[k] < self.refine_params.min_distance:
             self._escape_left = 0.0
             return ref
+        if self.cfg.escape_toward == "intent" and intent is not None:
+            room = dists >= min(1.0, float(dists[k]))
+            off = np.abs(np.arctan2(np.sin(angles - intent), np.cos(angles - intent)))
+            k = int(np.flatnonzero(room)[np.argmin(off[room])])
         a, d = float(angles[k]), float(min(dists[k], 1.0))
         turn = abs(a) > np.radians(self.refine_params.drive_deg)
         return Refinement((d * np.cos(a), d * np.sin(a)), True, False, turn, "escape")
 
+    @staticmethod
+    def _intent_bearing(wp: Waypoints) -> float | None:
+        """The intent's robot-frame bearing, or None when the message carries none."""
+        ix, iy = wp.intent
+        return math.atan2(iy, ix) if ix * ix + iy * iy >= 0.25 else None
+
     def _toward(self, wp: Waypoints) -> float | None:
         """The direction the free-path fallback heads for: the intent's when so configured
         and the message carries one, else the waypoint's own (None)."""
-        ix, iy = wp.intent
-        if self.cfg.path_toward != "intent" or ix * ix + iy * iy < 0.25:
-            return None
-        return math.atan2(iy, ix)
+        return self._intent_bearing(wp) if self.cfg.path_toward == "intent" else None
 
     def _unrefined(self, wp: Waypoints, raw: tuple[float, float]) -> VelocityCommand:
         """The no-BEV ablation: the control law on the raw waypoint; only the watchdog and

@@ -109,7 +109,7 @@ def refine_waypoint(
         return Refinement(_point(theta, along), True, False, False, "pulled_back")
 
     aim = theta if toward is None else toward
-    if p.path_fallback == "blocked" and (found := _follow_path(bev, aim, p)) is not None:
+    if p.path_fallback == "blocked" and (found := follow_path(bev, aim, p)) is not None:
         return found
     k = int(p.search_deg // p.search_step_deg)
     steps = np.arange(1, k + 1, dtype=np.float64) * math.radians(p.search_step_deg)
@@ -121,7 +121,7 @@ def refine_waypoint(
         if dists[i] >= need:
             return Refinement(_point(theta + offsets[i], dists[i]), True, False, False, "slid")
 
-    if p.path_fallback == "stuck" and (found := _follow_path(bev, aim, p)) is not None:
+    if p.path_fallback == "stuck" and (found := follow_path(bev, aim, p)) is not None:
         return found
     n_turn = int(round(360.0 / p.turn_step_deg))
     around = theta + np.arange(n_turn) * math.radians(p.turn_step_deg)
@@ -147,15 +147,15 @@ def refine_waypoint(
     return Refinement(_point(around[best], open_d[best]), True, False, True, "turn_in_place")
 
 
-def _follow_path(bev: Bev, theta: float, p: RefineParams) -> Refinement | None:
+def follow_path(bev: Bev, theta: float, p: RefineParams, reason: str = "path") -> Refinement | None:
     """Steer along the free path toward `theta`; turn on the spot first while the point to
-    steer at lies more than 2 * `drive_deg` off the heading."""
+    steer at lies more than 2 * `drive_deg` off the heading. None: no such path."""
     found = path_toward(bev, theta, p.path)
     if found is None:
         return None
     x, y = steer_point(bev, found, p.lookahead)
     turn = abs(math.atan2(y, x)) > math.radians(2.0 * p.drive_deg)
-    return Refinement((x, y), True, False, turn, "path")
+    return Refinement((x, y), True, False, turn, reason)
 
 
 def _point(angle: float, dist: float) -> tuple[float, float]:

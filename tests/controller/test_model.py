@@ -7,6 +7,7 @@ import torch
 from services.controller.model import (
     ModelConfig,
     WaypointNet,
+    frozen,
     load_base_into,
     load_checkpoint,
     save_checkpoint,
@@ -115,3 +116,32 @@ def test_missing_or_corrupt_checkpoint_names_the_file(tmp_path):
     bad.write_bytes(b"not a checkpoint")
     with pytest.raises(ValueError, match="bad.pt"):
         load_checkpoint(bad)
+
+
+@pytest.mark.parametrize("cond", ["none", "film", "concat", "sign", "film+dist"])
+def test_frozen_network_gives_the_same_waypoints_bit_for_bit(cond):
+    """Inference runs the traced, frozen network: its waypoints must equal the module's
+    exactly (benchmark rows reproduce bit for bit), and a weight changed in place after
+    freezing must never be served stale."""
+    torch.manual_seed(2)
+    model = WaypointNet(ModelConfig(conditioning=cond, **SMALL))
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    model.eval()
+    net = frozen(model)
+    assert frozen(model) is net  # made once per model
+    gen = torch.Generator().manual_seed(3)
+    for _ in range(8):
+        costmap = torch.rand(1, 8, 60, 80, generator=gen) * 20
+        a = torch.rand(1, generator=gen) * 6.28
+        intent = torch.stack([torch.cos(a), torch.sin(a)], 1)
+        remaining = torch.rand(1, generator=gen) * 30
+        with torch.inference_mode():
+            assert torch.equal(net(costmap, intent, remaining), model(costmap, intent, remaining))
+    with torch.no_grad():
+        model.proj.bias.add_(1.0)
+    again = frozen(model)
+    assert again is not net
+    with torch.inference_mode():
+        assert torch.equal(again(costmap, intent, remaining), model(costmap, intent, remaining))

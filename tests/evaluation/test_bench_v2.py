@@ -32,8 +32,10 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
     assert "weights" not in rows[0] and rows[1]["weights"] == "weights/v2/intentreact.pt"
     # the paper's refinement alone: no row names a path fallback
     assert "path_fallback" not in rows[0] and "path_fallback" not in rows[1]
-    # the spin escape is on by default and named on the rows of methods that refine
+    # the spin escape is on by default and named on the rows of methods that refine, with
+    # where it heads (rows of the first escape, toward the most open direction, lack that)
     assert "escape" not in rows[0] and rows[1]["escape"] is True
+    assert "escape_toward" not in rows[0] and rows[1]["escape_toward"] == "path"
     fallback = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=15, path_fallback="stuck")
     for m, refines in (("robohop", False), ("intentreact", True)):
         row = run_job(Job("main", m, SEED, "imitate"), fallback)
@@ -64,7 +66,8 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     regime = {"scene_version": 2, "localize": "position"}
     rows = [
         {"key": "t", "method": "tango", **regime},  # no refinement: any fallback may resume
-        {"key": "i", "method": "intentreact", "escape": True, **regime},  # paper's + escape
+        # the paper's refinement + the escape along the free path (today's default)
+        {"key": "i", "method": "intentreact", "escape": True, "escape_toward": "path", **regime},
         {"key": "e", "method": "retired", "error": "x", **regime},  # unknown: not judged
     ]
     results.write_text("".join(json.dumps(r) + "\n" for r in rows))
@@ -80,6 +83,18 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match="made without the spin escape.*--no-escape"):
         done_keys(older, BenchOptions(out_dir=tmp_path, scene_version=2))
     assert done_keys(older, BenchOptions(out_dir=tmp_path, scene_version=2, escape=False)) == {"o"}
+    # rows of an escape that headed elsewhere (the first one, toward the most open direction,
+    # named no direction) are another regime too
+    first = tmp_path / "first.jsonl"
+    first.write_text(json.dumps({"key": "f", "method": "intentreact", "escape": True, **regime}))
+    with pytest.raises(SystemExit, match="heads 'open'; this run's heads 'path'.*--escape-toward"):
+        done_keys(first, BenchOptions(out_dir=tmp_path, scene_version=2))
+    opened = BenchOptions(out_dir=tmp_path, scene_version=2, escape_toward="open")
+    assert done_keys(first, opened) == {"f"}
+    with pytest.raises(SystemExit, match="heads 'path'; this run's heads 'open'"):
+        done_keys(results, opened)
+    with pytest.raises(ValueError, match="escape_toward='west'"):
+        BenchOptions(out_dir=tmp_path, escape_toward="west")
     # and the setting reaches the safety service's config
     from evaluation import methods
     from evaluation.stack import StackOptions, service_configs
@@ -91,7 +106,11 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "stuck")  # the bench's setting wins
     cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions())
     assert cfgs["safety"].path_fallback == "off"
-    assert cfgs["safety"].escape_turns == 1.0
+    assert cfgs["safety"].escape_turns == 1.0 and cfgs["safety"].escape_toward == "path"
+    cfgs = service_configs(
+        methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions(escape_toward="open")
+    )
+    assert cfgs["safety"].escape_toward == "open"
     no_escape = StackOptions(escape=False)
     cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, no_escape)
     assert cfgs["safety"].escape_turns == 0.0

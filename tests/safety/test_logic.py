@@ -27,12 +27,14 @@ def camera(boxes: list[Box], seq: int, stamp: float) -> CameraFrame:
     )
 
 
-def waypoints(x: float, y: float, seq: int, stamp: float) -> Waypoints:
+def waypoints(
+    x: float, y: float, seq: int, stamp: float, intent: tuple[float, float] = (1.0, 0.0)
+) -> Waypoints:
     wp = np.zeros((10, 4), np.float32)
     wp[:, 0] = np.linspace(x / 10, x, 10)
     wp[:, 1] = np.linspace(y / 10, y, 10)
     wp[:, 2] = 1.0
-    return Waypoints(seq=seq, stamp=stamp, waypoints=wp)
+    return Waypoints(seq=seq, stamp=stamp, waypoints=wp, intent=intent)
 
 
 def only_cmd(out) -> VelocityCommand:
@@ -185,14 +187,21 @@ def test_teleop_goes_through_the_limits_the_arc_check_and_the_watchdog() -> None
     assert only_cmd(logic.tick(0.9)).stopped  # the operator went quiet: stop
 
 
-def spin(logic: SafetyLogic, boxes: list[Box], steps: int, t0: int = 0) -> list[VelocityCommand]:
+def spin(
+    logic: SafetyLogic,
+    boxes: list[Box],
+    steps: int,
+    t0: int = 0,
+    intent: tuple[float, float] = (1.0, 0.0),
+) -> list[VelocityCommand]:
     """`steps` control steps of 0.25 s with the waypoint behind-left (the controller asks to
     turn round) and the same view each time: the robot turns on the spot."""
     out = []
     for k in range(t0, t0 + steps):
         t = 0.25 * k
         logic.handle(keys.FRAME, camera(boxes, k + 1, t), t)
-        out.append(only_cmd(logic.handle(keys.WAYPOINTS, waypoints(-1.0, 0.5, k + 1, t), t)))
+        wp = waypoints(-1.0, 0.5, k + 1, t, intent)
+        out.append(only_cmd(logic.handle(keys.WAYPOINTS, wp, t)))
     return out
 
 
@@ -214,8 +223,24 @@ def test_a_full_turn_on_the_spot_without_progress_triggers_the_escape() -> None:
     assert {c.reason for c in never} == {"rotate"}
 
 
-def test_no_escape_where_nothing_is_open() -> None:
+@pytest.mark.parametrize(("toward", "side"), [("open", -1.0), ("intent", 1.0), ("path", 1.0)])
+def test_the_escape_heads_where_it_is_told(toward: str, side: float) -> None:
+    """Everything in view is open and the intent points 40 deg left: the most open direction
+    is the first from the right, the other two head the intent's way."""
+    intent = (float(np.cos(np.radians(40.0))), float(np.sin(np.radians(40.0))))
+    cmds = spin(SafetyLogic(SafetyConfig(escape_toward=toward)), [], 40, intent=intent)
+    escape = [c for c in cmds if c.reason.startswith("escape")]
+    assert escape, [c.reason for c in cmds]
+    first = escape[0].refined_waypoint
+    assert np.sign(first[1]) == side, first
+    assert 0.3 <= np.hypot(*first) <= 1.05  # at most the escape's metre, and a real step
+    if toward != "open":  # within 25 deg of the intent
+        assert abs(np.degrees(np.arctan2(first[1], first[0])) - 40.0) <= 25.0, first
+
+
+@pytest.mark.parametrize("toward", ["open", "intent", "path"])
+def test_no_escape_where_nothing_is_open(toward: str) -> None:
     wall = [Box(0.3, 0.4, -5.0, 5.0)]  # a wall across the view, 0.3 m ahead
-    cmds = spin(SafetyLogic(SafetyConfig()), wall, 40)
+    cmds = spin(SafetyLogic(SafetyConfig(escape_toward=toward)), wall, 40)
     assert not any(c.reason.startswith("escape") for c in cmds)
     assert all(c.v == 0.0 for c in cmds)
