@@ -16,6 +16,7 @@ medians and the median of the paired ratios.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -132,8 +133,13 @@ def instrument_stack(prof: Profiler, stack: Any) -> None:
         logic.handle = prof.timed(logic.handle, name)
     ctrl = cores["controller"].logic
     ctrl.handle = prof.timed(ctrl.handle, "controller: other (baselines' planning)")
-    if hasattr(ctrl.method, "model"):
-        ctrl.method.model = prof.timed(ctrl.method.model, "controller: inference")
+    # the network the method runs: the frozen one (`net`), or, in checkouts before it, the module
+    for attr in ("net", "model"):
+        if hasattr(ctrl.method, attr):
+            setattr(
+                ctrl.method, attr, prof.timed(getattr(ctrl.method, attr), "controller: inference")
+            )
+            break
     safety = cores["safety"].logic
     safety.handle = prof.timed(safety.handle, "safety: other (memory, refine, control)")
     safety.builder.build = prof.timed(safety.builder.build, "safety: BEV build")
@@ -142,7 +148,15 @@ def instrument_stack(prof: Profiler, stack: Any) -> None:
 class EpisodeRunner:
     """One method's episode in one scene, set up once and run on demand under the profiler."""
 
-    def __init__(self, method_name: str, seed: int, version: int, task: str, index: int) -> None:
+    def __init__(
+        self,
+        method_name: str,
+        seed: int,
+        version: int,
+        task: str,
+        index: int,
+        escape_toward: str = "",
+    ) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")
         import torch
 
@@ -158,7 +172,13 @@ class EpisodeRunner:
         from services.sim.world import Simulator
 
         self._run_episode, self._sim_logic_for = run_episode, sim_logic_for
-        self._build_stack, self._opts = build_stack, StackOptions()
+        # where the spin escape heads, in a checkout that has the choice ("open" replays the
+        # episodes of checkouts before the path escape, so a comparison runs the same steps)
+        known = {f.name for f in dataclasses.fields(StackOptions)}
+        extra = (
+            {"escape_toward": escape_toward} if escape_toward and "escape_toward" in known else {}
+        )
+        self._build_stack, self._opts = build_stack, StackOptions(**extra)
         self.meta = {"method": method_name, "seed": seed, "version": version}
         self.method = registry.get(method_name)
         scene = generate_scene(seed, version)
@@ -235,7 +255,7 @@ class Child:
     def __init__(self, root: Path, method: str, a: argparse.Namespace, version: int) -> None:
         cmd = [sys.executable, str(Path(__file__).resolve()), "--root", str(root), "--serve"]
         cmd += ["--method", method, "--version", str(version), "--seed", str(a.seed)]
-        cmd += ["--task", a.task, "--index", str(a.index)]
+        cmd += ["--task", a.task, "--index", str(a.index), "--escape-toward", a.escape_toward]
         env = {**os.environ, "PYTHONPATH": str(root)}
         env.setdefault("MUJOCO_GL", "egl")
         self.root = root
@@ -261,7 +281,7 @@ class Child:
 
 
 def serve(a: argparse.Namespace) -> None:
-    runner = EpisodeRunner(a.method, a.seed, a.version, a.task, a.index)
+    runner = EpisodeRunner(a.method, a.seed, a.version, a.task, a.index, a.escape_toward)
     print(json.dumps({"ready": True}), flush=True)
     for _ in sys.stdin:
         runner.episode()
@@ -324,6 +344,12 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=7, help="with --compare")
     ap.add_argument("--compare", default=None, metavar="BASELINE_CHECKOUT")
     ap.add_argument("--verbose", action="store_true", help="with --compare: stage tables too")
+    ap.add_argument(
+        "--escape-toward",
+        default="",
+        help="where the spin escape heads (default: the checkout's own); 'open' with --compare "
+        "against a checkout from before the path escape runs the same episode in both",
+    )
     ap.add_argument("--root", default=str(REPO), help=argparse.SUPPRESS)
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)

@@ -33,7 +33,7 @@ class NetworkMethod:
 
     def __init__(self, model: WaypointNet) -> None:
         self.model = model.eval()
-        self._net = frozen(self.model)  # the same waypoints without the module calls
+        self.net = frozen(self.model)  # the same waypoints without the module calls
         self.uses_intent = model.cfg.conditioning != "none"
         self.name = "intentreact" if self.uses_intent else "objectreact"
         self.costmap_ms: deque[float] = deque(maxlen=512)
@@ -49,7 +49,7 @@ class NetworkMethod:
             x = torch.from_numpy(cmap)[None]  # (1, 8, 60, 80)
             z = torch.tensor([intent], dtype=torch.float32)  # (1, 2)
             rem = torch.tensor([g.remaining], dtype=torch.float32)  # (1,)
-            wp = self._net(x, z, rem)[0].numpy().astype(np.float32)  # (10, 4)
+            wp = self.net(x, z, rem)[0].numpy().astype(np.float32)  # (10, 4)
         self.costmap_ms.append((t1 - t0) * 1e3)
         self.infer_ms.append((time.perf_counter() - t1) * 1e3)
         return wp
