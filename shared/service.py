@@ -360,8 +360,6 @@ def run_services(
                 queue.extend(local.on_message(key, msg, now))
 
     try:
-        for n in names:
-            handles.append(bus.token(keys.health(n)))
         for key in local.readers:
             pol = local.policy(key)
             handles.append(bus.subscribe(key, lambda k, p, pol=pol: inbox.put(k, p, pol)))
@@ -375,6 +373,11 @@ def run_services(
                     ),
                 )
             )
+        # The liveliness token says "up": declared once every input is subscribed, so a
+        # producer that waits for it never publishes into a subscription not yet there (the
+        # router handles one session's declarations in order).
+        for n in names:
+            handles.append(bus.token(keys.health(n)))
         log.info(
             "service=%s robot=%s up inputs=%s", label, first.bus.robot_id, sorted(local.readers)
         )
