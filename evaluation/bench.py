@@ -11,12 +11,13 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import get_args
 
 from tqdm import tqdm
 
 from evaluation import methods as method_registry
 from evaluation.experiments import Job
-from services.safety.config import ESCAPE_TOWARD
+from services.safety.config import ESCAPE_TOWARD, EscapeToward
 
 log = logging.getLogger("intentreact.bench")
 
@@ -42,8 +43,10 @@ class BenchOptions:
     def __post_init__(self) -> None:
         if self.path_fallback not in ("off", "stuck", "blocked"):
             raise ValueError(f"path_fallback={self.path_fallback!r}: choose off, stuck or blocked")
-        if self.escape_toward not in ("open", "intent", "path"):
-            raise ValueError(f"escape_toward={self.escape_toward!r}: choose open, intent or path")
+        if self.escape_toward not in get_args(EscapeToward):
+            raise ValueError(
+                f"escape_toward={self.escape_toward!r}: choose " + ", ".join(get_args(EscapeToward))
+            )
         if self.perception not in ("gt", "estimated"):
             raise ValueError(f"perception={self.perception!r}: choose gt or estimated")
         if self.place not in ("gt", "vlad"):

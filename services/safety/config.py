@@ -54,7 +54,7 @@ class SafetyConfig(ServiceConfig):
     # progress, drive `escape_m` away from there (0 turns: never)
     escape_turns: float = Field(ESCAPE_TURNS, ge=0)
     escape_m: float = Field(1.0, gt=0)
-    # where it heads: along the free BEV path toward the intent ("path", the default: +14.7
+    # where it heads: along the free BEV path toward the intent ("path", the default: +14.6
     # SR, +12.7 SPL paired over 480 validation episodes against "open"), the most open
     # direction in view ("open", the first escape), or the open direction nearest the intent
     escape_toward: EscapeToward = ESCAPE_TOWARD

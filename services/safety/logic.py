@@ -276,8 +276,7 @@ class SafetyLogic(Logic):
         that stopped sent (0, 0), so the interval it leaves uncounted adds nothing).
         Where no direction is free for `min_distance` the escape ends and `ref` stands."""
         v_prev, w_prev = self._previous
-        stamp = wp.stamp
-        dt = 0.0 if self._last_stamp is None else max(0.0, stamp - self._last_stamp)
+        dt = 0.0 if self._last_stamp is None else max(0.0, wp.stamp - self._last_stamp)
         self._moved += v_prev * dt
         if v_prev < 0.05:
             self._turned += abs(w_prev) * dt
