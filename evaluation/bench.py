@@ -39,6 +39,8 @@ class BenchOptions:
     escape: bool = True  # the safety layer's spin escape; rows made without it lack "escape"
     # where the escape heads; rows of the most open direction (the first escape) lack it
     escape_toward: str = ESCAPE_TOWARD
+    # the networks' weights from here (same file names); None: the shipped weights/v<N>/
+    weights_dir: Path | None = None
 
     def __post_init__(self) -> None:
         if self.path_fallback not in ("off", "stuck", "blocked"):
@@ -59,6 +61,16 @@ class BenchOptions:
             raise ValueError(f"localize={self.localize!r}: choose position, pose or shared")
         if self.scene_version not in (1, 2):
             raise ValueError(f"scene_version={self.scene_version!r}: choose 1 or 2")
+        if self.weights_dir is not None and not Path(self.weights_dir).is_dir():
+            raise ValueError(f"weights_dir={str(self.weights_dir)!r}: no such directory")
+
+    def weights(self, method: method_registry.Method) -> Path | None:
+        """The weights file `method` runs in this benchmark (None: it has none)."""
+        if method.weights is None:
+            return None
+        if self.weights_dir is not None:
+            return Path(self.weights_dir) / method.weights
+        return method.weights_for(self.scene_version)
 
     @property
     def localizer(self) -> str:
@@ -176,8 +188,9 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         path_fallback=opts.path_fallback,
         escape=opts.escape,
         escape_toward=opts.escape_toward,
+        weights=opts.weights(method),
     )
-    weights = method.weights_for(opts.scene_version)
+    weights = opts.weights(method)
     if opts.distributed:
         from evaluation.distributed import run_distributed
 
@@ -222,8 +235,16 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         plot_trajectory(w.scene_obj, ep, res, out)
     row = {"key": job.key, **res.row(), "noise_deg": job.noise_deg, **_regime(opts, method)}
     if "scene_version" in row and weights is not None:
-        row["weights"] = str(weights.relative_to(method_registry.WEIGHTS.parent))
+        row["weights"] = _weights_name(weights)
     return row
+
+
+def _weights_name(path: Path) -> str:
+    """A row's weights: relative to the repository for the shipped ones, else as given."""
+    try:
+        return str(path.resolve().relative_to(method_registry.WEIGHTS.parent.resolve()))
+    except ValueError:
+        return str(path)
 
 
 def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
@@ -298,6 +319,13 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
             f"{results} holds {row['method']} rows made {'with' if escaped else 'without'} the "
             f"spin escape; this run is {'with' if opts.escape else 'without'} it: use another "
             f"--out (or {flag})"
+        )
+    ours = opts.weights(method_registry.get(row["method"]))
+    theirs_w = row.get("weights")
+    if theirs_w is not None and ours is not None and theirs_w != _weights_name(ours):
+        raise SystemExit(
+            f"{results} holds {row['method']} rows of the weights {theirs_w}; this run's are "
+            f"{_weights_name(ours)}: use another --out"
         )
     toward = row.get("escape_toward", "open")
     if refines and escaped and opts.escape and toward != opts.escape_toward:

@@ -64,6 +64,11 @@ def bench(
         "direction in view), intent (the open direction nearest the intent) or path (along "
         "the free BEV path toward the intent)",
     ),
+    weights_dir: Path | None = typer.Option(
+        None,
+        help="read the networks' weights (the same file names) from here instead of the "
+        "shipped weights/v<N>/: candidate weights, measured before they replace those",
+    ),
 ) -> None:
     """Run the paper's experiments in lock-step, in-process; resumes an interrupted run."""
     from evaluation.bench import BenchOptions, run_bench
@@ -95,6 +100,7 @@ def bench(
             path_fallback=path_fallback,
             escape=escape,
             escape_toward=escape_toward,
+            weights_dir=weights_dir,
         ),
     )
     from evaluation import report

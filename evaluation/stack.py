@@ -38,6 +38,7 @@ class StackOptions:
     path_fallback: str = "off"
     escape: bool = True  # the safety layer's spin escape (methods that refine)
     escape_toward: str = ESCAPE_TOWARD  # where it heads: open | intent | path
+    weights: Path | None = None  # the network's weights file; None: the method's shipped ones
 
 
 def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
@@ -104,7 +105,7 @@ def service_configs(
         ),
         "controller": ControllerConfig(
             method=method.controller,
-            weights=method.weights_for(opts.scene_version) or ControllerConfig().weights,
+            weights=_weights(method, opts),
             threads=opts.threads,
             **hold,
             **common,
@@ -119,6 +120,11 @@ def service_configs(
             **common,
         ),
     }
+
+
+def _weights(method: Method, opts: StackOptions) -> Path:
+    """The controller's weights: the options' file, else the method's shipped one."""
+    return opts.weights or method.weights_for(opts.scene_version) or ControllerConfig().weights
 
 
 def build_stack(

@@ -24,6 +24,11 @@ def _seeds(spec: str, hint: str) -> list[int]:
         raise typer.BadParameter(str(e), param_hint=hint) from e
 
 
+def _task_tuple(spec: str | None) -> tuple[str, ...] | None:
+    """'a,b' -> ('a', 'b'); None stays None (the config's own)."""
+    return tuple(t.strip() for t in spec.split(",") if t.strip()) if spec else None
+
+
 def _data_overrides(
     routes: int | None,
     states: int | None,
@@ -37,7 +42,7 @@ def _data_overrides(
     given = {
         "routes_per_scene": routes,
         "states_per_route": states,
-        "tasks": tuple(t.strip() for t in tasks.split(",") if t.strip()) if tasks else None,
+        "tasks": _task_tuple(tasks),
         "localize": localize,
         "state_mix": parse_mix(mix) if mix else None,
     }
@@ -134,6 +139,9 @@ def dagger_cmd(
         None, help="round-0 checkpoints (a `train run` out_dir); default: trained in out_dir/round0"
     ),
     rollout_scenes: int | None = typer.Option(None, help="training scenes rolled out per round"),
+    rollout_tasks: str | None = typer.Option(
+        None, help="comma list of tasks rolled out per scene (full: imitate,reverse,opposite)"
+    ),
     finetune_steps: int | None = typer.Option(None, help="fine-tuning steps per round"),
     max_steps: int | None = typer.Option(None, help="episode step limit"),
     scene_version: int | None = typer.Option(None, help=SCENE_VERSION_HELP + " (default 2)"),
@@ -162,6 +170,7 @@ def dagger_cmd(
             out_dir=out_dir,
             round0_dir=round0_dir,
             rollout_scenes=rollout_scenes,
+            rollout_tasks=_task_tuple(rollout_tasks),
             finetune_steps=finetune_steps,
             max_steps=max_steps,
             workers=workers,

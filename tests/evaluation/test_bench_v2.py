@@ -176,3 +176,37 @@ def test_error_rows_carry_the_regime_and_resume(tmp_path, monkeypatch):
     results = tmp_path / "results.jsonl"
     results.write_text(json.dumps(row) + "\n")
     assert done_keys(results, opts) == {row["key"]}
+
+
+def test_candidate_weights_are_run_named_and_never_mixed(worker, tmp_path, monkeypatch):
+    import shutil
+
+    from evaluation import methods
+    from evaluation.stack import StackOptions, service_configs
+
+    monkeypatch.setattr("evaluation.bench._W", worker)
+    cand = tmp_path / "candidate"
+    cand.mkdir()
+    shutil.copyfile(methods.get("intentreact").weights_for(2), cand / "intentreact.pt")
+    opts = BenchOptions(out_dir=tmp_path / "a", scene_version=2, max_steps=5, weights_dir=cand)
+    row = run_job(Job("main", "intentreact", SEED, "imitate"), opts)
+    assert "error" not in row, row
+    assert row["weights"] == str(cand / "intentreact.pt")
+    # the file is read from there: a candidate directory without it fails naming it
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    no_file = BenchOptions(out_dir=tmp_path / "b", scene_version=2, max_steps=5, weights_dir=empty)
+    with pytest.raises(FileNotFoundError, match="empty/intentreact.pt"):
+        run_job(Job("main", "intentreact", SEED, "imitate"), no_file)
+    with pytest.raises(ValueError, match="weights_dir='/nowhere'"):
+        BenchOptions(out_dir=tmp_path, weights_dir="/nowhere")
+    # rows of other weights are never resumed into this run, nor these into the shipped one
+    results = tmp_path / "results.jsonl"
+    results.write_text(json.dumps(row) + "\n")
+    assert done_keys(results, opts) == {row["key"]}
+    with pytest.raises(SystemExit, match="rows of the weights .*candidate/intentreact.pt"):
+        done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2))
+    cfgs = service_configs(
+        methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions(weights=cand / "x.pt")
+    )
+    assert str(cfgs["controller"].weights) == str(cand / "x.pt")

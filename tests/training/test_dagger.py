@@ -105,6 +105,10 @@ def test_seeds_from_the_evaluation_range_are_refused():
 
     res = CliRunner().invoke(train_app, ["data", "--seeds", "100000-100002", "-o", "/nonexistent"])
     assert res.exit_code != 0 and "evaluation-only" in res.output
+    res = CliRunner().invoke(
+        train_app, ["dagger", "--config", "tiny", "--rollout-tasks", "up,reverse"]
+    )
+    assert res.exit_code != 0 and "rollout_tasks=('up', 'reverse')" in res.output
 
 
 def test_config_errors_name_the_bad_value():
