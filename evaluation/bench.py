@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from evaluation import methods as method_registry
 from evaluation.experiments import Job
-from services.safety.config import ESCAPE_TOWARD, EscapeToward
+from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, EscapeToward
 
 log = logging.getLogger("intentreact.bench")
 
@@ -39,6 +39,8 @@ class BenchOptions:
     escape: bool = True  # the safety layer's spin escape; rows made without it lack "escape"
     # where the escape heads; rows of the most open direction (the first escape) lack it
     escape_toward: str = ESCAPE_TOWARD
+    # how long the path escape remembers seen floor; rows made without the memory lack it
+    escape_memory_s: float = ESCAPE_MEMORY_S
     # the networks' weights from here (same file names); None: the shipped weights/v<N>/
     weights_dir: Path | None = None
 
@@ -61,6 +63,8 @@ class BenchOptions:
             raise ValueError(f"localize={self.localize!r}: choose position, pose or shared")
         if self.scene_version not in (1, 2):
             raise ValueError(f"scene_version={self.scene_version!r}: choose 1 or 2")
+        if not self.escape_memory_s >= 0:
+            raise ValueError(f"escape_memory_s={self.escape_memory_s!r}: must be >= 0 seconds")
         if self.weights_dir is not None and not Path(self.weights_dir).is_dir():
             raise ValueError(f"weights_dir={str(self.weights_dir)!r}: no such directory")
 
@@ -188,6 +192,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         path_fallback=opts.path_fallback,
         escape=opts.escape,
         escape_toward=opts.escape_toward,
+        escape_memory_s=opts.escape_memory_s,
         weights=opts.weights(method),
     )
     weights = opts.weights(method)
@@ -261,6 +266,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out["escape"] = True
         if opts.escape_toward != "open":
             out["escape_toward"] = opts.escape_toward
+        if opts.escape_toward == "path" and opts.escape_memory_s > 0:
+            out["escape_memory_s"] = opts.escape_memory_s
     return out
 
 
@@ -332,6 +339,19 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
         raise SystemExit(
             f"{results} holds {row['method']} rows whose spin escape heads {toward!r}; this "
             f"run's heads {opts.escape_toward!r}: use another --out (or --escape-toward {toward})"
+        )
+    memory = row.get("escape_memory_s", 0.0)
+    ours_memory = opts.escape_memory_s if opts.escape_toward == "path" else 0.0
+    if (
+        refines
+        and escaped
+        and opts.escape
+        and toward == opts.escape_toward
+        and memory != ours_memory
+    ):
+        raise SystemExit(
+            f"{results} holds {row['method']} rows whose path escape remembers {memory} s of "
+            f"floor; this run's {ours_memory} s: use another --out (or --escape-memory {memory})"
         )
 
 

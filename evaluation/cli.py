@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from evaluation.experiments import EXPERIMENTS, jobs
-from services.safety.config import ESCAPE_TOWARD
+from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD
 from shared.conventions import EVAL_SEED_START, parse_seeds
 
 
@@ -64,6 +64,11 @@ def bench(
         "direction in view), intent (the open direction nearest the intent) or path (along "
         "the free BEV path toward the intent)",
     ),
+    escape_memory: float = typer.Option(
+        ESCAPE_MEMORY_S,
+        help="seconds of seen floor and obstacles the path escape plans over "
+        "(IR_SAFETY_ESCAPE_MEMORY_S; 0: only what the current frame shows)",
+    ),
     weights_dir: Path | None = typer.Option(
         None,
         help="read the networks' weights (the same file names) from here instead of the "
@@ -100,6 +105,7 @@ def bench(
             path_fallback=path_fallback,
             escape=escape,
             escape_toward=escape_toward,
+            escape_memory_s=escape_memory,
             weights_dir=weights_dir,
         ),
     )

@@ -14,7 +14,7 @@ from services.perception.config import PerceptionConfig
 from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
-from services.safety.config import ESCAPE_TOWARD, ESCAPE_TURNS, SafetyConfig
+from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, ESCAPE_TURNS, SafetyConfig
 from services.safety.logic import SafetyLogic
 from services.sim.episodes import Episode
 from services.sim.traversal import render_traversal
@@ -38,6 +38,7 @@ class StackOptions:
     path_fallback: str = "off"
     escape: bool = True  # the safety layer's spin escape (methods that refine)
     escape_toward: str = ESCAPE_TOWARD  # where it heads: open | intent | path
+    escape_memory_s: float = ESCAPE_MEMORY_S  # the path escape's floor memory (0: none)
     weights: Path | None = None  # the network's weights file; None: the method's shipped ones
 
 
@@ -115,6 +116,7 @@ def service_configs(
             path_fallback=opts.path_fallback,
             escape_turns=ESCAPE_TURNS if opts.escape else 0.0,
             escape_toward=opts.escape_toward,
+            escape_memory_s=opts.escape_memory_s,
             **timeouts,
             **pose_source,
             **common,

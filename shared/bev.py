@@ -172,6 +172,9 @@ class BevBuilder:
             unseen = state[r, c] == UNKNOWN  # what the camera sees now wins over memory
             state[r[unseen], c[unseen]] = OBSTACLE
 
+        return self._inflate(state, obstacle_xy)
+
+    def _inflate(self, state: np.ndarray, obstacle_xy: np.ndarray) -> Bev:
         obst_u8 = (state == OBSTACLE).view(np.uint8)
         core = cv2.dilate(obst_u8, self._core_k).astype(bool)
         band = cv2.dilate(obst_u8, self._band_k).astype(bool)
@@ -179,4 +182,25 @@ class BevBuilder:
         # Unseen ground right around the robot (under the camera's lowest ray) counts as free,
         # else the robot could never start; obstacles remembered there still block.
         blocked = band | ((state == UNKNOWN) & ~self._near)
-        return Bev(sp, state, blocked, core, obstacle_xy)
+        return Bev(self.p.spec, state, blocked, core, obstacle_xy)
+
+    def filled(self, bev: Bev, free_xy: np.ndarray, obstacle_xy: np.ndarray, grow: int = 1) -> Bev:
+        """`bev` with the cells it does not see filled from memory: robot-frame points seen
+        free (each grown by `grow` cells, as the memory keeps a sparser lattice) and seen
+        obstacles; a remembered obstacle wins over remembered floor. What `bev` sees stays."""
+        sp = bev.spec
+        if sp != self.p.spec:
+            raise ValueError(f"bev grid {sp} is not this builder's {self.p.spec}")
+        state = bev.state.copy()
+        unseen = state == UNKNOWN
+        mem = np.zeros(sp.shape, np.uint8)
+        r, c, ok = sp.to_cell(free_xy[:, 0], free_xy[:, 1])
+        mem[r[ok], c[ok]] = 1
+        if grow > 0:
+            mem = cv2.dilate(mem, np.ones((2 * grow + 1, 2 * grow + 1), np.uint8))
+        state[unseen & mem.astype(bool)] = FREE
+        r, c, ok = sp.to_cell(obstacle_xy[:, 0], obstacle_xy[:, 1])
+        r, c = r[ok], c[ok]
+        keep = unseen[r, c]
+        state[r[keep], c[keep]] = OBSTACLE
+        return self._inflate(state, bev.obstacle_xy)

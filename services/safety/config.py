@@ -11,6 +11,7 @@ from shared.service import ServiceConfig
 
 ESCAPE_TURNS = 1.0  # the spin escape's default trigger: one full turn on the spot
 ESCAPE_TOWARD = "path"  # where the spin escape heads by default (SafetyConfig.escape_toward)
+ESCAPE_MEMORY_S = 20.0  # how long the path escape remembers seen floor (escape_memory_s)
 EscapeToward = Literal["open", "intent", "path"]
 
 
@@ -58,6 +59,11 @@ class SafetyConfig(ServiceConfig):
     # SR, +12.7 SPL paired over 480 validation episodes against "open"), the most open
     # direction in view ("open", the first escape), or the open direction nearest the intent
     escape_toward: EscapeToward = ESCAPE_TOWARD
+    # the path escape also plans over the floor and obstacles seen in the last this many
+    # seconds (+3.7 SPL [+1.4, +6.0], SR +2.5 paired over 480 validation episodes against 0;
+    # 0: only what the current frame and the obstacle memory show); the arc the base drives
+    # is still checked against the current grid alone
+    escape_memory_s: float = Field(ESCAPE_MEMORY_S, ge=0)
     # control law (ObjectReact's): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)
     k_v: float = Field(1.0, gt=0)
     k_w: float = Field(1.0, gt=0)

@@ -25,7 +25,7 @@ from services.safety.arc_check import limit_speed
 from services.safety.config import SafetyConfig
 from services.safety.control_law import Limits, control_law
 from services.safety.local_path import PathParams
-from services.safety.memory import ObstacleMemory, Odometry
+from services.safety.memory import FloorMemory, ObstacleMemory, Odometry
 from services.safety.refine import (
     Refinement,
     RefineParams,
@@ -34,7 +34,7 @@ from services.safety.refine import (
     refine_waypoint,
 )
 from shared import keys
-from shared.bev import Bev, BevBuilder, BevParams, GridSpec
+from shared.bev import FREE, Bev, BevBuilder, BevParams, GridSpec
 from shared.messages import CameraFrame, Message, VelocityCommand, Waypoints
 from shared.service import Logic
 
@@ -60,6 +60,7 @@ class SafetyLogic(Logic):
         }
         self.tick_hz = cfg.tick_hz
         spec = GridSpec(cfg.cell, cfg.forward, cfg.behind, cfg.lateral)
+        self._cell_x, self._cell_y = spec.centers()
         self.builder = BevBuilder(
             BevParams(
                 spec=spec,
@@ -82,6 +83,9 @@ class SafetyLogic(Logic):
         )
         self.limits = Limits(cfg.k_v, cfg.k_w, cfg.v_max, cfg.w_max, cfg.smoothing)
         self.memory = ObstacleMemory(cfg.memory_s)
+        self.floor = FloorMemory(cfg.escape_memory_s) if cfg.escape_memory_s > 0 else None
+        self._pose: tuple[float, float, float] | None = None  # the latest frame's
+        self._pose_stamp = 0.0
         self.odometry = Odometry() if cfg.pose_source == "odometry" else None
         self.bev: Bev | None = None
         self._frame_at: float | None = None
@@ -120,6 +124,18 @@ class SafetyLogic(Logic):
             remembered = self.memory.recall(pose, msg.stamp)
             self.bev = self.builder.build(msg.depth, msg.intrinsics, msg.camera_height, remembered)
             self.memory.add(self.bev.obstacle_xy, pose, msg.stamp)
+            if self.floor is not None:
+                st = self.floor.stride
+                free = self.bev.state[::st, ::st] == FREE
+                self.floor.add(
+                    np.stack(
+                        [self._cell_x[::st, ::st][free], self._cell_y[::st, ::st][free]], axis=1
+                    ),
+                    self.bev.obstacle_xy,
+                    pose,
+                    msg.stamp,
+                )
+                self._pose, self._pose_stamp = pose, msg.stamp
             self._frame_at = now
             self._frame_seq = msg.seq
             # A camera without depth sends zeros: nothing seen means no free space, not the
@@ -175,6 +191,7 @@ class SafetyLogic(Logic):
         return {
             "reasons": dict(self.reasons),
             "memory_points": len(self.memory),
+            "floor_points": len(self.floor) if self.floor is not None else 0,
             "hold": self.hold,
             "waited_for_frame": self.waited_for_frame,
         }
@@ -267,7 +284,7 @@ class SafetyLogic(Logic):
         """After `escape_turns` full turns on the spot without `escape_m` of progress, drive
         `escape_m` where `escape_toward` says, then hand back to `ref`: "path" steers along
         the shortest free BEV path toward a point 3 m along the intent (the free-path
-        fallback's planner and steer point); "open" (and "path" where no such path exists)
+        fallback's planner and steer point), planned over the floor memory too; "open" (and "path" where no such path exists)
         toward the most open direction in view (free for up to 2 m within +-60 deg, of equals
         the first from the right; +-30 deg once under way); "intent" toward the direction
         free for 1 m (or the most open, if shorter) nearest the intent.
@@ -290,7 +307,7 @@ class SafetyLogic(Logic):
             return ref
         intent = self._intent_bearing(wp)
         if self.cfg.escape_toward == "path" and intent is not None:
-            found = follow_path(self.bev, intent, self.refine_params, "escape")
+            found = follow_path(self._planning_bev(), intent, self.refine_params, "escape")
             if found is not None:
                 return found
         span = 30.0 if self._escape_left < self.cfg.escape_m else 60.0
@@ -307,6 +324,14 @@ class SafetyLogic(Logic):
         a, d = float(angles[k]), float(min(dists[k], 1.0))
         turn = abs(a) > np.radians(self.refine_params.drive_deg)
         return Refinement((d * np.cos(a), d * np.sin(a)), True, False, turn, "escape")
+
+    def _planning_bev(self) -> Bev:
+        """The grid the path escape plans on: the current one, with what it does not see
+        filled from the floor memory (when on)."""
+        if self.floor is None or self._pose is None:
+            return self.bev
+        free, obstacles = self.floor.recall(self._pose, self._pose_stamp)
+        return self.builder.filled(self.bev, free, obstacles)
 
     @staticmethod
     def _intent_bearing(wp: Waypoints) -> float | None:

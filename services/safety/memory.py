@@ -42,6 +42,49 @@ class ObstacleMemory:
             self._frames.append((stamp, points_robot_to_world(obstacle_xy, pose)))
 
 
+class FloorMemory:
+    """The floor seen free and the obstacles seen over the last `horizon_s` seconds, in world
+    coordinates (cell centres, every `stride`-th row and column of the grid), for planning a
+    way round what blocks the robot: the door it drove past and the side of the table it saw
+    before it turned to face the wall. Frames closer than `min_gap_s` to the last one kept are
+    skipped, so a fast camera does not multiply the points."""
+
+    def __init__(self, horizon_s: float = 20.0, stride: int = 2, min_gap_s: float = 0.2) -> None:
+        self.horizon_s, self.stride, self.min_gap_s = horizon_s, stride, min_gap_s
+        self._frames: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
+
+    def __len__(self) -> int:
+        return sum(len(f) + len(o) for _, f, o in self._frames)
+
+    def add(
+        self,
+        free_xy: np.ndarray,
+        obstacle_xy: np.ndarray,
+        pose: tuple[float, float, float],
+        stamp: float,
+    ) -> None:
+        """Store one frame's free cells and obstacle cells (robot frame at `pose`)."""
+        if self._frames and stamp < self._frames[-1][0]:
+            self._frames.clear()  # time went backwards (sim reset): old geometry is void
+        if self.horizon_s <= 0 or (self._frames and stamp - self._frames[-1][0] < self.min_gap_s):
+            return
+        self._frames.append(
+            (stamp, points_robot_to_world(free_xy, pose), points_robot_to_world(obstacle_xy, pose))
+        )
+
+    def recall(
+        self, pose: tuple[float, float, float], stamp: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(free, obstacle) points younger than the horizon, in the robot frame at `pose`."""
+        while self._frames and stamp - self._frames[0][0] > self.horizon_s:
+            self._frames.popleft()
+        kept = [(f, o) for t, f, o in self._frames if t <= stamp]
+        if not kept:
+            return np.zeros((0, 2)), np.zeros((0, 2))
+        free = points_world_to_robot(np.concatenate([f for f, _ in kept]), pose)
+        return free, points_world_to_robot(np.concatenate([o for _, o in kept]), pose)
+
+
 class Odometry:
     """The robot's pose in an odometry frame, integrated from the (v, w) commanded between
     frame stamps (the unicycle's exact arc). A stamp earlier than the last one (a reset)

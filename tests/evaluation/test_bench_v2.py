@@ -36,6 +36,7 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
     # where it heads (rows of the first escape, toward the most open direction, lack that)
     assert "escape" not in rows[0] and rows[1]["escape"] is True
     assert "escape_toward" not in rows[0] and rows[1]["escape_toward"] == "path"
+    assert "escape_memory_s" not in rows[0] and rows[1]["escape_memory_s"] == 20.0
     fallback = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=15, path_fallback="stuck")
     for m, refines in (("robohop", False), ("intentreact", True)):
         row = run_job(Job("main", m, SEED, "imitate"), fallback)
@@ -67,7 +68,14 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     rows = [
         {"key": "t", "method": "tango", **regime},  # no refinement: any fallback may resume
         # the paper's refinement + the escape along the free path (today's default)
-        {"key": "i", "method": "intentreact", "escape": True, "escape_toward": "path", **regime},
+        {
+            "key": "i",
+            "method": "intentreact",
+            "escape": True,
+            "escape_toward": "path",
+            "escape_memory_s": 20.0,
+            **regime,
+        },
         {"key": "e", "method": "retired", "error": "x", **regime},  # unknown: not judged
     ]
     results.write_text("".join(json.dumps(r) + "\n" for r in rows))
@@ -95,6 +103,18 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
         done_keys(results, opened)
     with pytest.raises(ValueError, match="escape_toward='west'"):
         BenchOptions(out_dir=tmp_path, escape_toward="west")
+    # rows of the path escape without its floor memory are another regime again
+    forgetful = tmp_path / "forgetful.jsonl"
+    row = {"key": "m", "method": "intentreact", "escape": True, "escape_toward": "path", **regime}
+    forgetful.write_text(json.dumps(row) + "\n")
+    with pytest.raises(SystemExit, match="remembers 0.0 s of floor; this run's 20.0 s"):
+        done_keys(forgetful, BenchOptions(out_dir=tmp_path, scene_version=2))
+    no_memory = BenchOptions(out_dir=tmp_path, scene_version=2, escape_memory_s=0.0)
+    assert done_keys(forgetful, no_memory) == {"m"}
+    with pytest.raises(SystemExit, match="remembers 20.0 s of floor; this run's 0.0 s"):
+        done_keys(results, no_memory)
+    with pytest.raises(ValueError, match="escape_memory_s=-1"):
+        BenchOptions(out_dir=tmp_path, escape_memory_s=-1)
     # and the setting reaches the safety service's config
     from evaluation import methods
     from evaluation.stack import StackOptions, service_configs
@@ -107,6 +127,10 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions())
     assert cfgs["safety"].path_fallback == "off"
     assert cfgs["safety"].escape_turns == 1.0 and cfgs["safety"].escape_toward == "path"
+    assert cfgs["safety"].escape_memory_s == 20.0
+    forget = StackOptions(escape_memory_s=0.0)
+    cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, forget)
+    assert cfgs["safety"].escape_memory_s == 0.0
     cfgs = service_configs(
         methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions(escape_toward="open")
     )

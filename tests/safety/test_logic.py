@@ -244,3 +244,22 @@ def test_no_escape_where_nothing_is_open(toward: str) -> None:
     cmds = spin(SafetyLogic(SafetyConfig(escape_toward=toward)), wall, 40)
     assert not any(c.reason.startswith("escape") for c in cmds)
     assert all(c.v == 0.0 for c in cmds)
+
+
+@pytest.mark.parametrize("memory_s", [0.0, 20.0])
+def test_the_path_escape_plans_over_the_floor_it_saw_before(memory_s: float) -> None:
+    """The robot saw open floor to its left, then faces a wall 0.3 m ahead with the intent to
+    the left: nothing in view is open, so only the floor memory lets the escape head left."""
+    logic = SafetyLogic(SafetyConfig(escape_memory_s=memory_s))
+    facing_left = camera([], 0, 0.0).model_copy(update={"pose": (0.0, 0.0, np.pi / 2)})
+    logic.handle(keys.FRAME, facing_left, 0.0)
+    wall = [Box(0.3, 0.4, -5.0, 5.0)]
+    cmds = spin(logic, wall, 40, t0=1, intent=(0.0, 1.0))
+    escape = [c for c in cmds if c.reason.startswith("escape")]
+    if memory_s == 0.0:
+        assert not escape and all(c.v == 0.0 for c in cmds)
+    else:
+        assert escape, [c.reason for c in cmds]
+        assert escape[0].refined_waypoint[1] > 0.3 and escape[0].w > 0.0  # round to the left
+        assert all(c.v == 0.0 for c in cmds)  # the wall is still ahead: it turns, never drives
+    assert (logic.stats_extra()["floor_points"] > 0) == (memory_s > 0)

@@ -63,3 +63,44 @@ def test_current_view_overrides_memory() -> None:
     ghost = np.array([[1.5, 0.0]])  # remembered, but the camera now sees free floor there
     bev = builder.build(render_depth([], intrinsics=INTR), INTR, 0.4, ghost)
     assert not (bev.state == OBSTACLE).any()
+
+
+def test_floor_memory_registers_by_pose_keeps_frames_apart_and_forgets() -> None:
+    from services.safety.memory import FloorMemory
+
+    mem = FloorMemory(horizon_s=5.0, min_gap_s=0.2)
+    mem.add(np.array([[1.0, 0.0]]), np.array([[2.0, 0.0]]), (0.0, 0.0, 0.0), stamp=10.0)
+    mem.add(np.array([[9.0, 9.0]]), np.zeros((0, 2)), (0.0, 0.0, 0.0), stamp=10.1)  # too soon
+    free, obst = mem.recall((0.0, 0.0, math.pi / 2), 12.0)  # turned 90 deg left: on the right
+    assert np.allclose(free, [[0.0, -1.0]]) and np.allclose(obst, [[0.0, -2.0]])
+    assert len(mem.recall((0.0, 0.0, 0.0), 15.1)[0]) == 0  # older than the horizon
+    mem.add(np.array([[1.0, 0.0]]), np.zeros((0, 2)), (0.0, 0.0, 0.0), stamp=20.0)
+    mem.add(np.array([[3.0, 0.0]]), np.zeros((0, 2)), (0.0, 0.0, 0.0), stamp=4.0)  # reset
+    assert np.allclose(mem.recall((0.0, 0.0, 0.0), 4.0)[0], [[3.0, 0.0]])
+    off = FloorMemory(horizon_s=0.0)
+    off.add(np.array([[1.0, 0.0]]), np.zeros((0, 2)), (0.0, 0.0, 0.0), stamp=1.0)
+    assert len(off) == 0
+
+
+def test_remembered_floor_fills_only_what_the_frame_does_not_see() -> None:
+    from shared.bev import FREE, INFLATED, UNKNOWN
+
+    builder = BevBuilder()
+    wall = builder.build(render_depth([Box(0.6, 0.8, -5.0, 5.0)], intrinsics=INTR), INTR, 0.4)
+    sp = wall.spec
+    left = sp.to_cell(np.array([0.2]), np.array([2.0]))  # beside the robot: out of view
+    beyond = sp.to_cell(np.array([2.0]), np.array([0.0]))  # behind the wall: unseen
+    ahead = sp.to_cell(np.array([0.45]), np.array([0.0]))  # seen: inflated, near the wall
+    for r, c, _ in (left, beyond):
+        assert wall.state[r, c][0] == UNKNOWN and wall.blocked[r, c][0]
+    assert wall.state[ahead[0], ahead[1]][0] == INFLATED
+    free = np.array([[0.2, 2.0], [2.0, 0.0], [0.45, 0.0]])
+    ghost = np.array([[2.0, 0.0]])  # an obstacle remembered where floor is remembered too
+    filled = builder.filled(wall, free, ghost)
+    r, c, _ = left
+    assert filled.state[r, c][0] == FREE and not filled.blocked[r, c][0]
+    r, c, _ = beyond
+    assert filled.blocked[r, c][0] and filled.core[r, c][0]  # the obstacle wins
+    assert filled.state[ahead[0], ahead[1]][0] == INFLATED  # what the frame sees stays
+    assert (filled.state != UNKNOWN).sum() > (wall.state != UNKNOWN).sum()
+    assert wall.state[left[0], left[1]][0] == UNKNOWN  # the frame's own grid is not touched
