@@ -182,6 +182,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         map_path, goal = estimated_map_for(base, sim, cache, w.segmenter())
     else:
         map_path = map_for(base, sim, cache)
+    weights = opts.weights(method)
     stack_opts = StackOptions(
         intent_bias_deg=bias,
         structure_ids=tuple(w.scene_obj.structure_ids),
@@ -193,9 +194,8 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         escape=opts.escape,
         escape_toward=opts.escape_toward,
         escape_memory_s=opts.escape_memory_s,
-        weights=opts.weights(method),
+        weights=weights,
     )
-    weights = opts.weights(method)
     if opts.distributed:
         from evaluation.distributed import run_distributed
 
@@ -310,9 +310,10 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
     """Rows of a method that refines must share this run's path fallback and spin escape (the
     others do not depend on them); rows made before the escape existed ran without it."""
     try:
-        refines = method_registry.get(row.get("method", "")).refine
+        method = method_registry.get(row.get("method", ""))
     except ValueError:
         return  # an error row, or a method this version no longer has
+    refines = method.refine
     theirs = row.get("path_fallback", "off")
     if refines and theirs != opts.path_fallback:
         raise SystemExit(
@@ -327,7 +328,7 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
             f"spin escape; this run is {'with' if opts.escape else 'without'} it: use another "
             f"--out (or {flag})"
         )
-    ours = opts.weights(method_registry.get(row["method"]))
+    ours = opts.weights(method)
     theirs_w = row.get("weights")
     if theirs_w is not None and ours is not None and theirs_w != _weights_name(ours):
         raise SystemExit(

@@ -12,37 +12,64 @@ import numpy as np
 from shared.geometry import points_robot_to_world, points_world_to_robot
 
 
-class ObstacleMemory:
-    """Obstacle cell centres of recent frames in world coordinates."""
+class _WorldFrames:
+    """Point sets of recent frames in world coordinates, several per frame (`slots`),
+    forgotten after `horizon_s`; a stamp earlier than the newest one (a sim reset) voids them."""
 
-    def __init__(self, horizon_s: float = 2.0, max_frames: int = 64) -> None:
-        self.horizon_s = horizon_s
-        self._frames: deque[tuple[float, np.ndarray]] = deque(maxlen=max_frames)
+    def __init__(
+        self, horizon_s: float, slots: int, max_frames: int | None = None, min_gap_s: float = 0.0
+    ) -> None:
+        self.horizon_s, self.slots, self.min_gap_s = horizon_s, slots, min_gap_s
+        self._frames: deque[tuple[float, tuple[np.ndarray, ...]]] = deque(maxlen=max_frames)
 
     def __len__(self) -> int:
-        return sum(len(p) for _, p in self._frames)
+        return sum(len(p) for _, ps in self._frames for p in ps)
 
     def clear(self) -> None:
         self._frames.clear()
 
-    def recall(self, pose: tuple[float, float, float], stamp: float) -> np.ndarray:
-        """Remembered obstacles younger than the horizon, in the robot frame at `pose`."""
-        while self._frames and stamp - self._frames[0][0] > self.horizon_s:
-            self._frames.popleft()
-        kept = [p for t, p in self._frames if t <= stamp]
-        if not kept:
-            return np.zeros((0, 2))
-        return points_world_to_robot(np.concatenate(kept), pose)
-
-    def add(self, obstacle_xy: np.ndarray, pose: tuple[float, float, float], stamp: float) -> None:
-        """Store this frame's obstacles (robot frame at `pose`)."""
+    def _reset_if_back(self, stamp: float) -> None:
         if self._frames and stamp < self._frames[-1][0]:
             self._frames.clear()  # time went backwards (sim reset): old geometry is void
-        if self.horizon_s > 0 and len(obstacle_xy):
-            self._frames.append((stamp, points_robot_to_world(obstacle_xy, pose)))
+
+    def _push(self, stamp: float, pose: tuple[float, float, float], *xy: np.ndarray) -> None:
+        """Store one frame's robot-frame point sets; too soon after the last kept: skipped."""
+        self._reset_if_back(stamp)
+        if self.horizon_s <= 0 or (self._frames and stamp - self._frames[-1][0] < self.min_gap_s):
+            return
+        self._frames.append((stamp, tuple(points_robot_to_world(p, pose) for p in xy)))
+
+    def _recall(self, pose: tuple[float, float, float], stamp: float) -> list[np.ndarray]:
+        """Each slot's points younger than the horizon, in the robot frame at `pose`."""
+        while self._frames and stamp - self._frames[0][0] > self.horizon_s:
+            self._frames.popleft()
+        kept = [ps for t, ps in self._frames if t <= stamp]
+        if not kept:
+            return [np.zeros((0, 2)) for _ in range(self.slots)]
+        return [
+            points_world_to_robot(np.concatenate([ps[k] for ps in kept]), pose)
+            for k in range(self.slots)
+        ]
 
 
-class FloorMemory:
+class ObstacleMemory(_WorldFrames):
+    """Obstacle cell centres of recent frames in world coordinates."""
+
+    def __init__(self, horizon_s: float = 2.0, max_frames: int = 64) -> None:
+        super().__init__(horizon_s, slots=1, max_frames=max_frames)
+
+    def recall(self, pose: tuple[float, float, float], stamp: float) -> np.ndarray:
+        """Remembered obstacles younger than the horizon, in the robot frame at `pose`."""
+        return self._recall(pose, stamp)[0]
+
+    def add(self, obstacle_xy: np.ndarray, pose: tuple[float, float, float], stamp: float) -> None:
+        """Store this frame's obstacles (robot frame at `pose`); a frame without any adds none."""
+        self._reset_if_back(stamp)
+        if len(obstacle_xy):
+            self._push(stamp, pose, obstacle_xy)
+
+
+class FloorMemory(_WorldFrames):
     """The floor seen free and the obstacles seen over the last `horizon_s` seconds, in world
     coordinates (cell centres, every `stride`-th row and column of the grid), for planning a
     way round what blocks the robot: the door it drove past and the side of the table it saw
@@ -50,11 +77,8 @@ class FloorMemory:
     skipped, so a fast camera does not multiply the points."""
 
     def __init__(self, horizon_s: float = 20.0, stride: int = 2, min_gap_s: float = 0.2) -> None:
-        self.horizon_s, self.stride, self.min_gap_s = horizon_s, stride, min_gap_s
-        self._frames: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
-
-    def __len__(self) -> int:
-        return sum(len(f) + len(o) for _, f, o in self._frames)
+        super().__init__(horizon_s, slots=2, min_gap_s=min_gap_s)
+        self.stride = stride
 
     def add(
         self,
@@ -64,25 +88,14 @@ class FloorMemory:
         stamp: float,
     ) -> None:
         """Store one frame's free cells and obstacle cells (robot frame at `pose`)."""
-        if self._frames and stamp < self._frames[-1][0]:
-            self._frames.clear()  # time went backwards (sim reset): old geometry is void
-        if self.horizon_s <= 0 or (self._frames and stamp - self._frames[-1][0] < self.min_gap_s):
-            return
-        self._frames.append(
-            (stamp, points_robot_to_world(free_xy, pose), points_robot_to_world(obstacle_xy, pose))
-        )
+        self._push(stamp, pose, free_xy, obstacle_xy)
 
     def recall(
         self, pose: tuple[float, float, float], stamp: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """(free, obstacle) points younger than the horizon, in the robot frame at `pose`."""
-        while self._frames and stamp - self._frames[0][0] > self.horizon_s:
-            self._frames.popleft()
-        kept = [(f, o) for t, f, o in self._frames if t <= stamp]
-        if not kept:
-            return np.zeros((0, 2)), np.zeros((0, 2))
-        free = points_world_to_robot(np.concatenate([f for f, _ in kept]), pose)
-        return free, points_world_to_robot(np.concatenate([o for _, o in kept]), pose)
+        free, obstacles = self._recall(pose, stamp)
+        return free, obstacles
 
 
 class Odometry:
