@@ -189,6 +189,51 @@ def dagger_cmd(
     typer.echo(f"record: {Path(cfg.out_dir) / 'dagger_record.json'}")
 
 
+@train_app.command("finetune")
+def finetune_cmd(
+    start: Path = typer.Option(..., "--from", help="checkpoint to start from"),
+    out: Path = typer.Option(..., "-o", "--out", help="checkpoint file to write"),
+    data_dir: str = typer.Option("data/train_v2", help="shard directory"),
+    pattern: str = typer.Option("scene*.npz", help="shards to train on (scene*: the teach data)"),
+    steps: int = typer.Option(600, min=1, help="training steps (batch and lr of the full config)"),
+    intent_noise: float = typer.Option(
+        30.0, min=0.0, max=180.0, help="turn intents by up to +-this many degrees"
+    ),
+    noise_share: float = typer.Option(0.5, min=0.0, max=1.0, help="share of each batch turned"),
+    threads: int = typer.Option(1, min=1, help="torch threads (the shipped file: 1)"),
+) -> None:
+    """Every parameter of a checkpoint, trained further on expert data with noisy intents."""
+    from dataclasses import replace
+
+    import torch
+
+    from services.controller.model import load_checkpoint
+    from training.dagger import finetune
+    from training.dataset import load_dir
+    from training.train import get_config
+
+    if not start.is_file():
+        raise typer.BadParameter(f"no checkpoint at {start}", param_hint="--from")
+    if out.resolve() == start.resolve():
+        raise typer.BadParameter("write to another file than --from", param_hint="--out")
+    noise = {"intent_noise_deg": intent_noise, "intent_noise_share": noise_share}
+    cfg = get_config("full", data_dir=data_dir, data_pattern=pattern, threads=threads, **noise)
+    cfg = replace(cfg, eval_every=100)
+    torch.set_num_threads(threads)
+    try:
+        samples = load_dir(data_dir, pattern)
+    except (FileNotFoundError, ValueError) as e:
+        raise typer.BadParameter(str(e), param_hint="--data-dir") from e
+    made = {"from": str(start), "data_dir": data_dir, "pattern": pattern, "samples": len(samples)}
+    made |= {"steps": steps, "intent_noise_deg": intent_noise, "noise_share": noise_share}
+    data = {**load_checkpoint(start).data, "finetune": made}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    label = f"finetune-noise{intent_noise:g}"
+    result = finetune(start, samples, steps, cfg.joint_lr, cfg, out, label, data, "finetune")
+    typer.echo(json.dumps({**made, **result}, indent=1))
+    typer.echo(f"wrote {out}")
+
+
 @train_app.command("seg")
 def seg_cmd(
     config: str = typer.Option("full", help="segmentation config: 'tiny' (CI, seconds) or 'full'"),

@@ -373,9 +373,18 @@ def loss_on(checkpoint: Path, s: Samples | None) -> float | None:
 
 
 def finetune(
-    checkpoint: Path, samples: Samples, steps: int, lr: float, tcfg, out: Path, label: str, data
+    checkpoint: Path,
+    samples: Samples,
+    steps: int,
+    lr: float,
+    tcfg,
+    out: Path,
+    label: str,
+    data,
+    key: str = "dagger",
 ) -> dict:
-    """All parameters from `checkpoint` on `samples` (validation split by scene as train.py)."""
+    """All parameters from `checkpoint` on `samples` (validation split by scene as train.py);
+    the checkpoint's metrics gain this stage's under `key`."""
     from services.controller.model import load_checkpoint, save_checkpoint
     from training.train import split_by_scene, train_stage
 
@@ -395,7 +404,7 @@ def finetune(
         label,
     )
     metrics = {"val_initial": hist["val"][0], "val_final": hist["val"][-1], "stage": label}
-    save_checkpoint(out, model, data, {**ck.metrics, "dagger": metrics})
+    save_checkpoint(out, model, data, {**ck.metrics, key: metrics})
     return {**metrics, "seconds": hist["seconds"]}
 
 

@@ -48,6 +48,10 @@ class TrainConfig:
     ablation_joint_steps: int = 600
     ablations: tuple[str, ...] = ("concat", "sign", "film+dist")
     intent_dropout: float = 0.1  # share of batch seeing intent (0, 0): teaches "no intent known"
+    # share of the batch whose intent is turned by a uniform angle within +-intent_noise_deg
+    # (the intent-noise experiment's error): teaches that the intent is a direction, not a line
+    intent_noise_deg: float = 0.0
+    intent_noise_share: float = 0.5
     val_fraction: float = 0.15  # of scenes
     eval_every: int = 100
     threads: int = 2
@@ -114,6 +118,19 @@ def split_by_scene(s: Samples, val_fraction: float) -> tuple[Samples, Samples]:
     return s.take(~is_val), s.take(is_val)
 
 
+def turn_intent(
+    intent: torch.Tensor, max_deg: float, share: float, gen: torch.Generator
+) -> torch.Tensor:
+    """(cos, sin) intents, `share` of them turned by an angle uniform in +-`max_deg`; the
+    rows with no intent, (0, 0), stay (0, 0)."""
+    n = len(intent)
+    angle = (torch.rand(n, generator=gen) * 2 - 1) * math.radians(max_deg)
+    angle = torch.where(torch.rand(n, generator=gen) < share, angle, torch.zeros_like(angle))
+    c, s = torch.cos(angle), torch.sin(angle)
+    x, y = intent[:, 0], intent[:, 1]
+    return torch.stack([c * x - s * y, s * x + c * y], dim=1)
+
+
 def waypoint_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return torch.mean((pred - target) ** 2)
 
@@ -157,6 +174,8 @@ def train_stage(
         cmap, intent, rem, wp = train.batch(ix)
         drop = torch.rand(len(ix), generator=gen) < cfg.intent_dropout
         intent = torch.where(drop[:, None], torch.zeros_like(intent), intent)
+        if cfg.intent_noise_deg > 0:
+            intent = turn_intent(intent, cfg.intent_noise_deg, cfg.intent_noise_share, gen)
         loss = waypoint_loss(model(cmap, intent, rem), wp)
         opt.zero_grad(set_to_none=True)
         loss.backward()
