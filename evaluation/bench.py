@@ -342,7 +342,7 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
             f"run's heads {opts.escape_toward!r}: use another --out (or --escape-toward {toward})"
         )
     memory = row.get("escape_memory_s", 0.0)
-    ours_memory = opts.escape_memory_s if opts.escape_toward == "path" else 0.0
+    ours_memory = _regime(opts, method).get("escape_memory_s", 0.0)  # as this run's rows say
     if (
         refines
         and escaped

@@ -285,9 +285,10 @@ class SafetyLogic(Logic):
         `escape_m` where `escape_toward` says, then hand back to `ref`: "path" steers along
         the shortest free BEV path toward a point 3 m along the intent (the free-path
         fallback's planner and steer point), planned over the floor memory too; "open" (and
-        "path" where no such path exists) toward the most open direction in view (free for up to 2 m within +-60 deg, of equals
-        the first from the right; +-30 deg once under way); "intent" toward the direction
-        free for 1 m (or the most open, if shorter) nearest the intent.
+        "path" where no such path exists) toward the most open direction in view (free for up
+        to 2 m within +-60 deg, of equals the first from the right; +-30 deg once under way);
+        "intent" toward the direction free for 1 m (or the most open, if shorter) nearest the
+        intent.
         Turns and progress are integrated from the last command sent over the time since the
         waypoints it answered (`_last_stamp`, which `_control` moves on after this; a step
         that stopped sent (0, 0), so the interval it leaves uncounted adds nothing).
