@@ -17,7 +17,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from evaluation.bench import BenchOptions, run_bench  # noqa: E402
-from evaluation.experiments import EXPERIMENTS, jobs  # noqa: E402
+from evaluation.experiments import PAPER_EXPERIMENTS, jobs  # noqa: E402
 from shared.conventions import parse_seeds  # noqa: E402
 
 IGNORED = ("wall_s",)
@@ -57,7 +57,7 @@ def main() -> None:
     out = a.out or Path(tempfile.mkdtemp(prefix="ir-reproduce-"))
     t0 = time.time()
     results = run_bench(
-        jobs(EXPERIMENTS, seeds), BenchOptions(out_dir=out, workers=a.workers, **COMMITTED)
+        jobs(PAPER_EXPERIMENTS, seeds), BenchOptions(out_dir=out, workers=a.workers, **COMMITTED)
     )
     reference = rows_by_key(a.reference, set(seeds))
     problems = compare(reference, rows_by_key(results, set(seeds)))

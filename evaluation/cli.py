@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from evaluation.experiments import EXPERIMENTS, jobs
+from evaluation.experiments import EXPERIMENTS, PAPER_EXPERIMENTS, jobs
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD
 from shared.conventions import EVAL_SEED_START, parse_seeds
 
@@ -16,7 +16,7 @@ def bench(
         "100000-100035", help="scene seeds, e.g. 100000-100035 (eval >= 100000)"
     ),
     experiments: str = typer.Option(
-        ",".join(EXPERIMENTS), help="comma list of " + ", ".join(EXPERIMENTS)
+        ",".join(PAPER_EXPERIMENTS), help="comma list of " + ", ".join(EXPERIMENTS)
     ),
     methods: str = typer.Option(
         "", help="comma list to restrict methods (default: each experiment's own)"

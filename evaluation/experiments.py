@@ -15,7 +15,11 @@ OPPOSITE_DEG = (0, 60, 120, 150, 180)
 NOISE_DEG = (0, 5, 10, 20, 30)
 NOISE_METHODS = ("intentreact",)
 ABLATION_METHODS = ("base", "+intent", "+bev", "intentreact", "sign", "concat", "+dist")
-EXPERIMENTS = ("main", "opposite", "noise", "ablation")
+# beside the paper's: TANGO's waypoints through the safety layer that keeps IntentReact off
+# the walls, on the main tasks' episodes (how much of TANGO's lead is sliding along them)
+CONTACT_METHODS = ("tango+bev",)
+PAPER_EXPERIMENTS = ("main", "opposite", "noise", "ablation")  # the bench's default
+EXPERIMENTS = (*PAPER_EXPERIMENTS, "contact")
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,8 @@ def _jobs_of(exp: str, seed: int, episodes: int) -> list[Job]:
     for i in range(episodes):
         if exp == "main":
             out += [Job(exp, m, seed, t, i) for t in MAIN_TASKS for m in MAIN_METHODS]
+        elif exp == "contact":
+            out += [Job(exp, m, seed, t, i) for t in MAIN_TASKS for m in CONTACT_METHODS]
         elif exp == "opposite":
             out += [
                 Job(exp, m, seed, "imitate", i, heading_offset_deg=o)

@@ -48,6 +48,9 @@ METHODS: dict[str, Method] = {
         Method("sign", "network", "intentreact_sign.pt", refine=True),
         Method("concat", "network", "intentreact_concat.pt", refine=True),
         Method("+dist", "network", "intentreact_dist.pt", refine=True),
+        # TANGO kept off the walls: its waypoints refined on the BEV, with the spin escape
+        # (which heads for the most open direction: TANGO carries no intent)
+        Method("tango+bev", "tango", refine=True),
     ]
 }
 

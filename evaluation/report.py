@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from evaluation.experiments import (  # noqa: E402
     ABLATION_METHODS,
+    CONTACT_METHODS,
     MAIN_METHODS,
     MAIN_TASKS,
     NOISE_DEG,
@@ -406,6 +407,7 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
             + [_num(sum(contacts) / len(contacts)) if contacts else DASH]
         )
     md += _table(["Method", "Steps", "SR (%)", "SPL", "SSPL", "Contacts"], body)
+    md += _contact_free_section(rows)
     if estimated:
         md += ["", "## Learned perception (the paper's second table)", ""]
         md += learned_perception_table(everything)
@@ -414,6 +416,67 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(md) + "\n")
     return out
+
+
+def _contact_free_section(rows: list[dict]) -> list[str]:
+    """The contact experiment beside the main one: TANGO, TANGO through the BEV refinement and
+    IntentReact per task, and IntentReact − each TANGO over the same episodes (none without
+    contact rows)."""
+    # the contact rows are the main experiment's episodes: pair them under its name
+    free = [r | {"experiment": "main"} for r in rows if r["experiment"] == "contact"]
+    if not free:
+        return []
+    main = [r for r in rows if r["experiment"] == "main"]
+    shown = [
+        m for m in ("tango", *CONTACT_METHODS, OURS) if any(r["method"] == m for r in main + free)
+    ]
+    cells = summarize_rows(main + free, ("method", "task"))
+    rates = contact_rates(main + free)
+    header = ["Method"] + [TASK_TITLES[t] for t in MAIN_TASKS]
+    body = []
+    for m in shown:
+        row = [m]
+        for t in MAIN_TASKS:
+            c, rate = cells.get((m, t)), rates.get((m, t))
+            row.append(
+                DASH
+                if c is None or rate is None
+                else f"{_triple(c)} · {_num(c.mean_steps)} · {rate[0]:.0f} %"
+            )
+        body.append(row)
+    md = [
+        "",
+        "## Contact-free TANGO (experiment `contact`)",
+        "",
+        "TANGO's waypoints through the safety layer that keeps IntentReact off the walls "
+        "(BEV refinement and spin escape; the escape heads for the most open direction, TANGO "
+        "carries no intent), on the main experiment's episodes. Cells: SR / SPL / SSPL (%) · "
+        "mean steps of successes · episodes with any contact. " + _n_line(cells.values()),
+        "",
+    ]
+    md += _table(header, body)
+    groups = group_rows(main + free, ("method", "task"))
+    diffs = []
+    for b in ("tango", *CONTACT_METHODS):
+        for t in MAIN_TASKS:
+            ours, theirs = groups.get((OURS, t)), groups.get((b, t))
+            if not ours or not theirs:
+                continue
+            try:
+                d = [paired_difference(ours, theirs, m, intersect=True) for m in ("sr", "spl")]
+            except ValueError as exc:
+                diffs.append([TASK_TITLES[t], b, DASH, f"{DASH} ({exc})", DASH])
+                continue
+            diffs.append([TASK_TITLES[t], b, str(d[1].n), _diff(d[0]), _diff(d[1])])
+    if diffs:
+        md += [
+            "",
+            f"Paired {OURS} − TANGO over the common episodes, in points; * = the 95% "
+            "interval excludes 0.",
+            "",
+        ]
+        md += _table(["", "baseline", "N", "Δ SR [95%]", "Δ SPL [95%]"], diffs)
+    return md
 
 
 def _nan(x: float | None) -> float:

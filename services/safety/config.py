@@ -70,6 +70,11 @@ class SafetyConfig(ServiceConfig):
     v_max: float = Field(0.5, gt=0)
     w_max: float = Field(1.0, gt=0)
     smoothing: float = Field(0.5, gt=0, le=1)  # weight of the new command; 1 = none
+    # rotating on the spot, a request to turn back the other way by more than this keeps the
+    # turn under way (no rocking between the open side and the controller's side); smaller
+    # reversals are corrected. 90 instead: SR -1.2 [-2.9, +0.4], SPL -1.4 [-2.7, -0.2] paired
+    # over 480 validation episodes (+6.2 / +4.0 on a 48-episode screen of them)
+    reverse_deg: float = Field(45.0, ge=0, le=180)
     brake_horizon_s: float = Field(0.5, ge=0)  # the arc driven this long must be free
     # watchdog
     tick_hz: float = Field(20.0, gt=0)

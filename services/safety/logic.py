@@ -81,7 +81,9 @@ class SafetyLogic(Logic):
             path_fallback=cfg.path_fallback,
             path=PathParams(reach=cfg.path_reach),
         )
-        self.limits = Limits(cfg.k_v, cfg.k_w, cfg.v_max, cfg.w_max, cfg.smoothing)
+        self.limits = Limits(
+            cfg.k_v, cfg.k_w, cfg.v_max, cfg.w_max, cfg.smoothing, reverse_deg=cfg.reverse_deg
+        )
         self.memory = ObstacleMemory(cfg.memory_s)
         self.floor = FloorMemory(cfg.escape_memory_s) if cfg.escape_memory_s > 0 else None
         self._pose: tuple[float, float, float] | None = None  # the latest frame's

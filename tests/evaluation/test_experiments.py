@@ -31,3 +31,17 @@ def test_opposite_variant_turns_only_the_start_heading():
     assert np.array_equal(again.start_pose, turned.start_pose)
     assert math.isclose(abs(math.remainder(turned.start_pose[2] - 3.0, 2 * math.pi)), math.pi)
     assert turned.start_pose[:2].tolist() == [1.0, 2.0] and turned.goal_object == 12
+
+
+def test_contact_experiment_runs_tango_through_the_bev_on_the_main_episodes():
+    from evaluation.experiments import CONTACT_METHODS, EXPERIMENTS, PAPER_EXPERIMENTS
+    from evaluation.methods import get
+
+    contact = jobs(("contact",), [100000], episodes=3)
+    main = jobs(("main",), [100000], episodes=3)
+    assert {j.method for j in contact} == set(CONTACT_METHODS) == {"tango+bev"}
+    assert {(j.task, j.index) for j in contact} == {(j.task, j.index) for j in main}
+    m = get("tango+bev")
+    assert m.controller == "tango" and m.refine and m.weights is None
+    # the bench's default runs the paper's experiments only
+    assert "contact" in EXPERIMENTS and "contact" not in PAPER_EXPERIMENTS

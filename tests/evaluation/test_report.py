@@ -343,3 +343,26 @@ def test_contact_table_golden(rows, tmp_path):
     lines = write_tables(rows, tmp_path / "tables.md").read_text().splitlines()
     assert "| intentreact | 67 % · 4.0 | – | – | – |" in lines
     assert "| objectreact | 0 % · 0.0 | – | – | – |" in lines
+
+
+def test_contact_free_section_pairs_tango_through_the_bev_with_the_main_episodes(tmp_path):
+    outcomes = {  # method -> (experiment, success per episode, contact steps)
+        "intentreact": ("main", (True, True, False), 0),
+        "tango": ("main", (True, True, True), 4),
+        "tango+bev": ("contact", (True, False, False), 0),
+    }
+    rows = []
+    for method, (exp, oks, hits) in outcomes.items():
+        for k, ok in enumerate(oks):
+            r = row(exp, method, ok=ok, ell=10, p=10 if ok else 20, dt=0 if ok else 5)
+            rows.append(r | {"scene_seed": 200 + k, "episode_id": f"{200 + k}-imitate-0"})
+            rows[-1]["collisions"] = hits
+    text = write_tables(rows, tmp_path / "tables.md").read_text()
+    section = text.split("## Contact-free TANGO")[1]
+    assert "| tango | 100.0 / 100.0 / 100.0 · 100.0 · 100 % |" in section
+    assert "| tango+bev | 33.3 / 33.3 / 50.0 · 100.0 · 0 % |" in section
+    assert "| Imitate | tango+bev | 3 | +33.3 [" in section  # IntentReact 2 of 3, it 1 of 3
+    assert "| Imitate | tango | 3 | -33.3 [" in section
+    # without contact rows there is no such section
+    plain = write_tables([r for r in rows if r["experiment"] == "main"], tmp_path / "p.md")
+    assert "Contact-free" not in plain.read_text()

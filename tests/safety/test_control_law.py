@@ -68,6 +68,12 @@ def test_rotating_in_place_does_not_reverse_for_the_other_side() -> None:
     # A small overshoot is corrected the usual way.
     _, w = control_law((1.0, 0.1), (0.0, -0.5), NO_SMOOTH, turn_in_place=True)
     assert w == pytest.approx(math.atan2(0.1, 1.0))
+    # reverse_deg sets the limit: rotating left, a waypoint 50 deg to the right keeps the
+    # left turn at 45 deg and is corrected at 90.
+    _, w = control_law((0.64, -0.77), (0.0, 0.8), NO_SMOOTH, turn_in_place=True)
+    assert w == 1.0
+    _, w = control_law((0.64, -0.77), (0.0, 0.8), Limits(smoothing=1.0, reverse_deg=90.0), True)
+    assert w == pytest.approx(math.atan2(-0.77, 0.64))
     # Once the robot drives, a new turn may go either way.
     _, w = control_law((0.84, 0.55), (0.2, -0.5), NO_SMOOTH, turn_in_place=True)
     assert w == pytest.approx(math.atan2(0.55, 0.84))

@@ -126,6 +126,11 @@ def test_config_rejects_inconsistent_values() -> None:
 def test_config_reads_environment(monkeypatch) -> None:
     monkeypatch.setenv("IR_SAFETY_V_MAX", "0.3")
     assert SafetyConfig().v_max == 0.3
+    monkeypatch.setenv("IR_SAFETY_REVERSE_DEG", "90")
+    assert SafetyLogic(SafetyConfig()).limits.reverse_deg == 90.0  # reaches the control law
+    monkeypatch.setenv("IR_SAFETY_REVERSE_DEG", "200")
+    with pytest.raises(ValueError, match="reverse_deg"):
+        SafetyConfig()
 
 
 def test_refine_off_executes_the_raw_waypoint_even_into_a_wall() -> None:
