@@ -467,7 +467,8 @@ def _contact_free_section(rows: list[dict]) -> list[str]:
             except ValueError as exc:
                 diffs.append([TASK_TITLES[t], b, DASH, f"{DASH} ({exc})", DASH])
                 continue
-            diffs.append([TASK_TITLES[t], b, str(d[1].n), _diff(d[0]), _diff(d[1])])
+            n = str(d[1].n) + (f" ({d[1].unpaired} unpaired)" if d[1].unpaired else "")
+            diffs.append([TASK_TITLES[t], b, n, _diff(d[0]), _diff(d[1])])
     if diffs:
         md += [
             "",

@@ -363,6 +363,9 @@ def test_contact_free_section_pairs_tango_through_the_bev_with_the_main_episodes
     assert "| tango+bev | 33.3 / 33.3 / 50.0 · 100.0 · 0 % |" in section
     assert "| Imitate | tango+bev | 3 | +33.3 [" in section  # IntentReact 2 of 3, it 1 of 3
     assert "| Imitate | tango | 3 | -33.3 [" in section
+    # a contact run cut short pairs what it has and says how many it lacks
+    part = write_tables(rows[:-1], tmp_path / "part.md").read_text()
+    assert "| Imitate | tango+bev | 2 (1 unpaired) | +50.0 [" in part
     # without contact rows there is no such section
     plain = write_tables([r for r in rows if r["experiment"] == "main"], tmp_path / "p.md")
     assert "Contact-free" not in plain.read_text()
