@@ -78,10 +78,9 @@ def jobs(
 def _jobs_of(exp: str, seed: int, episodes: int) -> list[Job]:
     out: list[Job] = []
     for i in range(episodes):
-        if exp == "main":
-            out += [Job(exp, m, seed, t, i) for t in MAIN_TASKS for m in MAIN_METHODS]
-        elif exp == "contact":
-            out += [Job(exp, m, seed, t, i) for t in MAIN_TASKS for m in CONTACT_METHODS]
+        if exp in ("main", "contact"):  # the same episodes, other methods
+            methods = MAIN_METHODS if exp == "main" else CONTACT_METHODS
+            out += [Job(exp, m, seed, t, i) for t in MAIN_TASKS for m in methods]
         elif exp == "opposite":
             out += [
                 Job(exp, m, seed, "imitate", i, heading_offset_deg=o)

@@ -203,11 +203,8 @@ def finetune_cmd(
     threads: int = typer.Option(1, min=1, help="torch threads (the shipped file: 1)"),
 ) -> None:
     """Every parameter of a checkpoint, trained further on expert data with noisy intents."""
-    from dataclasses import replace
-
     import torch
 
-    from services.controller.model import load_checkpoint
     from training.dagger import finetune
     from training.dataset import load_dir
     from training.train import get_config
@@ -217,8 +214,8 @@ def finetune_cmd(
     if out.resolve() == start.resolve():
         raise typer.BadParameter("write to another file than --from", param_hint="--out")
     noise = {"intent_noise_deg": intent_noise, "intent_noise_share": noise_share}
-    cfg = get_config("full", data_dir=data_dir, data_pattern=pattern, threads=threads, **noise)
-    cfg = replace(cfg, eval_every=100)
+    paths = {"data_dir": data_dir, "data_pattern": pattern}
+    cfg = get_config("full", **paths, threads=threads, eval_every=100, **noise)
     torch.set_num_threads(threads)
     try:
         samples = load_dir(data_dir, pattern)
@@ -226,10 +223,9 @@ def finetune_cmd(
         raise typer.BadParameter(str(e), param_hint="--data-dir") from e
     made = {"from": str(start), "data_dir": data_dir, "pattern": pattern, "samples": len(samples)}
     made |= {"steps": steps, "intent_noise_deg": intent_noise, "noise_share": noise_share}
-    data = {**load_checkpoint(start).data, "finetune": made}
     out.parent.mkdir(parents=True, exist_ok=True)
     label = f"finetune-noise{intent_noise:g}"
-    result = finetune(start, samples, steps, cfg.joint_lr, cfg, out, label, data, "finetune")
+    result = finetune(start, samples, steps, cfg.joint_lr, cfg, out, label, None, "finetune", made)
     typer.echo(json.dumps({**made, **result}, indent=1))
     typer.echo(f"wrote {out}")
 

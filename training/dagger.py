@@ -380,11 +380,13 @@ def finetune(
     tcfg,
     out: Path,
     label: str,
-    data,
+    data: dict | None = None,
     key: str = "dagger",
+    record: dict | None = None,
 ) -> dict:
     """All parameters from `checkpoint` on `samples` (validation split by scene as train.py);
-    the checkpoint's metrics gain this stage's under `key`."""
+    the checkpoint's metrics gain this stage's under `key`. `data`: the data description to
+    save (None: the checkpoint's own), with `record` under `key` when given."""
     from services.controller.model import load_checkpoint, save_checkpoint
     from training.train import split_by_scene, train_stage
 
@@ -404,6 +406,7 @@ def finetune(
         label,
     )
     metrics = {"val_initial": hist["val"][0], "val_final": hist["val"][-1], "stage": label}
+    data = (ck.data if data is None else data) | ({key: record} if record is not None else {})
     save_checkpoint(out, model, data, {**ck.metrics, key: metrics})
     return {**metrics, "seconds": hist["seconds"]}
 
