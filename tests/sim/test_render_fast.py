@@ -72,3 +72,56 @@ def test_frames_are_not_shared_between_renders():
         assert np.array_equal(a.depth, depth) and np.array_equal(a.instances, inst)
     finally:
         sim.close()
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_frustum_culling_changes_no_pixel(version):
+    """Leaving out the geoms outside the view gives the same colour, depth and ids, bit for
+    bit, as drawing every geom, at both camera heights; and it does leave geoms out."""
+    scene = generate_scene(100007, version)
+    sim = Simulator(scene)
+    ref = None
+    rng = np.random.default_rng(0)
+    try:
+        sim.render(rgb=False)
+        assert sim._renderer._cull is not None
+        ref = Renderer(sim.model, sim.cfg.width, sim.cfg.height, cull=False)
+        assert ref._cull is None
+        drawn = []
+        for room in scene.rooms[:4]:
+            for height in (None, 1.3):
+                c = room.bounds.center
+                pose = (c[0] + rng.uniform(-0.5, 0.5), c[1], rng.uniform(-np.pi, np.pi))
+                colour = height is None
+                fast = sim.render(pose, camera_height=height, rgb=colour)
+                drawn.append(sim._renderer._scene.ngeom)
+                rgb, depth, inst = ref.render(sim.data, colour)
+                assert ref._scene.ngeom == sim._renderer._drawn.sum()
+                assert np.array_equal(fast.depth.view(np.uint32), depth.view(np.uint32))
+                assert np.array_equal(fast.instances, inst)
+                assert (rgb is None) == (fast.rgb is None)
+                assert rgb is None or np.array_equal(fast.rgb, rgb)
+        assert min(drawn) < sim._renderer._drawn.sum()  # something was culled
+    finally:
+        if ref is not None:
+            ref.close()
+        sim.close()
+
+
+def test_culled_scene_ids_fall_back_to_reading_each_geom():
+    """Should the scene hold other than the predicted geoms, ids come from its geoms."""
+    scene = generate_scene(100007, 2)
+    sim = Simulator(scene)
+    try:
+        a = sim.render(rgb=False)
+        r = sim._renderer
+        in_view = np.flatnonzero(r._drawn & ~r._cull.outside(sim.data))
+        seen = [g for g in in_view if r._table[g] in set(np.unique(a.instances).tolist())]
+        assert len(set(r._table[seen].tolist())) > 3
+        r._drawn = r._drawn.copy()
+        r._drawn[seen[0]] = False  # the prediction now misses a geom in view
+        b = sim.render(rgb=False)
+        assert (r._drawn & ~r._cull.outside(sim.data)).sum() != r._scene.ngeom
+        assert np.array_equal(a.instances, b.instances)
+    finally:
+        sim.close()
