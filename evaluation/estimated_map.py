@@ -32,11 +32,12 @@ from services.perception.estimated.mapfeatures import image_features, save_map_f
 from services.planner.builder import ImageNodes, build_map
 from services.sim.traversal import render_traversal
 from shared.conventions import MAP_SUFFIX
-from shared.mapfile import save_map
+from shared.mapfile import private_tmp, save_map
 from shared.topomap import TopoMap
 
 WINDOW = 3  # each teach image against the next three
-MIN_SCORE = 3  # verified matches inside both masks (chosen on validation scenes)
+MIN_SCORE = 2  # verified matches inside both masks: the highest recall with precision >= 0.9 on
+# validation scenes 900-909 with the shipped segmenter (bench/association.py --scores 1,2,3)
 MIN_INLIERS = 15  # an image pair with fewer verified matches associates nothing
 
 
@@ -169,11 +170,11 @@ def estimated_map_for(ep, sim, cache_dir: Path, segmenter) -> tuple[Path, int]:
         trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
         topo, _assoc = build_estimated_map(trav, segmenter, source=f"episode {ep.episode_id}")
         save_map_features(image_features(trav.rgb), path)
-        tmp = path.with_suffix(".tmp")
+        tmp = private_tmp(path)
         save_map(topo, tmp)
         tmp.replace(path)
         goal = goal_in_estimated_map(topo, trav.instances, ep.goal_object)
-        tmp_goal = goal_file.with_suffix(".tmp")
+        tmp_goal = private_tmp(goal_file)
         tmp_goal.write_text(f"{goal}\n")
         tmp_goal.replace(goal_file)
     return path, int(goal_file.read_text())

@@ -21,7 +21,7 @@ from services.sim.traversal import render_traversal
 from services.sim.world import Simulator
 from shared.conventions import MAP_SUFFIX, STRUCTURE_IDS
 from shared.inproc import InProcess
-from shared.mapfile import save_map
+from shared.mapfile import private_tmp, save_map
 from shared.service import ServiceConfig
 
 
@@ -51,7 +51,7 @@ def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
     if not path.exists():
         cache_dir.mkdir(parents=True, exist_ok=True)
         trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
-        tmp = path.with_suffix(".tmp")
+        tmp = private_tmp(path)
         topo = build_map(
             trav, source=f"episode {ep.episode_id}", structure_ids=sim.scene.structure_ids
         )

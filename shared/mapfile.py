@@ -6,6 +6,7 @@ Every problem raises MapError naming the file and what to do.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,14 @@ _ARRAYS = (
     "image_poses",
 )
 _MASKS = ("bbox", "offsets", "bits")
+
+
+def private_tmp(path: str | Path, suffix: str = ".tmp") -> Path:
+    """A temporary name beside `path` that no other process writes (it carries this process's
+    id), for write-then-rename: workers that build the same file at once each rename a whole
+    file of their own, and the last rename wins."""
+    p = Path(path)
+    return p.with_name(f"{p.name}.{os.getpid()}{suffix}")
 
 
 def _enc(a: np.ndarray) -> dict[str, Any]:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from services.perception.estimated.features import DESCRIPTOR_DIM, Features, extract_rootsift
+from shared.mapfile import private_tmp
 from shared.topomap import MapError
 
 SUFFIX = ".features.npz"
@@ -38,7 +39,7 @@ def save_map_features(features: Sequence[Features], map_path: str | Path) -> Pat
     offsets = np.concatenate([[0], np.cumsum(counts)])
     kp = [f.keypoints for f in features] or [np.zeros((0, 2), np.float32)]
     desc = [f.descriptors for f in features] or [np.zeros((0, DESCRIPTOR_DIM), np.float32)]
-    tmp = out.with_name(out.name + ".tmp.npz")
+    tmp = private_tmp(out, ".tmp.npz")  # numpy names what it writes *.npz
     np.savez_compressed(
         tmp,
         format=np.array(FORMAT),
