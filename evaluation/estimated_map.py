@@ -36,8 +36,7 @@ from shared.mapfile import private_tmp, save_map
 from shared.topomap import TopoMap
 
 WINDOW = 3  # each teach image against the next three
-MIN_SCORE = 2  # verified matches inside both masks: the highest recall with precision >= 0.9 on
-# validation scenes 900-909 with the shipped segmenter (bench/association.py --scores 1,2,3)
+MIN_SCORE = 3  # verified matches inside both masks (chosen on validation scenes)
 MIN_INLIERS = 15  # an image pair with fewer verified matches associates nothing
 
 

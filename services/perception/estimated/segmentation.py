@@ -93,12 +93,11 @@ class PostProcess:
     """Logits -> instances. Thresholds are on probabilities; sizes in network pixels."""
 
     fg_threshold: float = 0.5
-    # chosen with the shipped model on validation scenes 900-909 (bench/segmentation.py
-    # --boundary ... --min-seed ...): the highest recall with precision >= 0.6 at both camera
-    # heights; a lower boundary threshold splits touching objects the network's soft
-    # boundaries would merge, but the fragments it makes cost precision
-    boundary_threshold: float = 0.3
-    min_seed_pixels: int = 4
+    # chosen with an earlier model on validation scenes 900-909 (bench/segmentation.py
+    # --boundary ... --min-seed ...): a low boundary threshold splits touching objects the
+    # network's soft boundaries would merge, a 6 px seed drops the fragments that makes
+    boundary_threshold: float = 0.2
+    min_seed_pixels: int = 6
     # growth steps of one pixel: the boundary band is 1-3 px wide, so seeds meet long before
     max_grow_steps: int = 16
 
