@@ -160,7 +160,8 @@ class Renderer:
         """Culling when the scene's drawn geoms are model geoms in model order (the id lookup
         then follows from which are culled) and a geom group is free to hide them in; None
         (draw everything) otherwise."""
-        free = [g for g in range(mujoco.mjNGROUP) if g not in set(self.model.geom_group.tolist())]
+        used = set(self.model.geom_group.tolist())
+        free = [g for g in range(mujoco.mjNGROUP) if g not in used]
         if not free:
             return None
         data = mujoco.MjData(self.model)
@@ -186,22 +187,22 @@ class Renderer:
     def _update_scene(self, data: mujoco.MjData) -> None:
         """Build the scene to draw, without the geoms the camera cannot see when culling."""
         cull = self._cull
-        if cull is not None:
-            out = cull.outside(data)
-            self.model.geom_group[out] = cull.hidden
+        if cull is None:
+            self._build_scene(data)
+            return
+        out = cull.outside(data)
+        self.model.geom_group[out] = cull.hidden
         try:
             self._build_scene(data)
         finally:
-            if cull is not None:
-                self.model.geom_group[:] = cull.groups
-        if cull is not None:
-            visible = np.flatnonzero(self._drawn & ~out)
-            if len(visible) == self._scene.ngeom:
-                lut = np.zeros(len(visible) + 1, dtype=np.int32)
-                lut[1:] = self._table[visible]
-                self._scene_geom_to_instance = lut
-            else:  # the scene holds something unforeseen: read its geoms one by one
-                self._scene_geom_to_instance = None
+            self.model.geom_group[out] = cull.groups[out]
+        visible = np.flatnonzero(self._drawn & ~out)
+        if len(visible) == self._scene.ngeom:
+            lut = np.zeros(len(visible) + 1, dtype=np.int32)
+            lut[1:] = self._table[visible]
+            self._scene_geom_to_instance = lut
+        else:  # the scene holds something unforeseen: read its geoms one by one
+            self._scene_geom_to_instance = None
 
     def _segment_lookup(self) -> np.ndarray:
         """Scene geom index + 1 -> instance id; the scene's geom order only changes with ngeom."""
