@@ -234,7 +234,7 @@ def finetune_cmd(
 def seg_cmd(
     config: str = typer.Option("full", help="segmentation config: 'tiny' (CI, seconds) or 'full'"),
     out: str | None = typer.Option(None, "-o", "--out", help="where the ONNX file and record go"),
-    train_seeds: str | None = typer.Option(None, help="version-2 training scenes, e.g. '0-255'"),
+    train_seeds: str | None = typer.Option(None, help="version-2 training scenes, e.g. '0-127'"),
     val_seeds: str | None = typer.Option(None, help="validation scenes, disjoint from training"),
     steps: int | None = typer.Option(None, help="training steps"),
 ) -> None:

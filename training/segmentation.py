@@ -38,13 +38,13 @@ ROBOT_CAMERA_HEIGHT = 0.4  # metres; the mapping camera's comes from SimConfig
 
 @dataclass(frozen=True)
 class SegConfig:
-    train_seeds: str = "0-255"  # version-2 training scenes (< 100000)
+    train_seeds: str = "0-127"  # version-2 training scenes (< 100000)
     val_seeds: str = "900-909"  # disjoint from train_seeds: loss monitor and final metrics
     route_frames: int = 4  # per scene and camera height, along an imitate teach route
     random_frames: int = 2  # per scene and camera height, random free pose and heading
     widths: tuple[int, ...] = (16, 32, 64, 96)  # channels per U-Net level, full res first
     batch_size: int = 8
-    steps: int = 8000
+    steps: int = 6000
     lr: float = 2e-3
     boundary_weight: float = 2.0  # boundary BCE counts this much more than foreground BCE
     boundary_pos_weight: float = 3.0  # boundary pixels are a few % of the image: weigh them up
@@ -86,9 +86,9 @@ CONFIGS: dict[str, SegConfig] = {
         eval_every=20,
         out_dir="runs/seg-tiny",
     ),
-    # The shipped model: 256 scenes x 2 heights x 6 frames = 3,072 frames, 8000 steps of 8
-    # (~21 epochs); ~5 min of rendering + ~73 min of training on one thread of a 2-core
-    # machine whose other core ran benchmarks (about 1.8 steps/s).
+    # The shipped model: 128 scenes x 2 heights x 6 frames = 1,536 frames, 6000 steps of 8
+    # (~31 epochs); ~2 min of rendering + ~54 min of training on one thread of a busy 2-core
+    # machine (about 2 steps/s).
     "full": SegConfig(),
 }
 

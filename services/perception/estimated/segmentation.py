@@ -93,7 +93,7 @@ class PostProcess:
     """Logits -> instances. Thresholds are on probabilities; sizes in network pixels."""
 
     fg_threshold: float = 0.5
-    # chosen with an earlier model on validation scenes 900-909 (bench/segmentation.py
+    # chosen with the shipped model on validation scenes 900-909 (bench/segmentation.py
     # --boundary ... --min-seed ...): a low boundary threshold splits touching objects the
     # network's soft boundaries would merge, a 6 px seed drops the fragments that makes
     boundary_threshold: float = 0.2
