@@ -65,10 +65,29 @@ def build_costmap(
         inst = np.asarray(instances)
         if inst.ndim != 2:
             raise ValueError(f"instances must be (H, W), got shape {inst.shape}")
-        masks = masks_from_ids(inst, ids)
-    elif masks.ndim != 3 or masks.shape[0] != ids.size:
+        enc = encode(normalise_distances(dist, outlier))
+        painted = paint_ids(inst, ids, enc)
+        return painted if painted is not None else paint(masks_from_ids(inst, ids), enc)
+    if masks.ndim != 3 or masks.shape[0] != ids.size:
         raise ValueError(f"masks must be (K={ids.size}, H, W) bool, got shape {masks.shape}")
     return paint(masks.astype(bool, copy=False), encode(normalise_distances(dist, outlier)))
+
+
+def paint_ids(instances: np.ndarray, ids: np.ndarray, encodings: np.ndarray) -> np.ndarray | None:
+    """`paint` of the masks of distinct `ids` in an instance-id image, as a table lookup: each
+    pixel takes its id's float32 encoding, uncovered pixels +0. The same bits as the mask
+    product (which adds exact zeros to at most one encoding per pixel), at a fraction of
+    its cost. None where the lookup does not apply (negative or repeated ids)."""
+    if instances.size == 0 or not np.issubdtype(instances.dtype, np.integer):
+        return None
+    lo, hi = int(instances.min()), int(instances.max())
+    if lo < 0 or (ids.size and (int(ids.min()) < 0 or np.unique(ids).size != ids.size)):
+        return None
+    table = np.zeros((max(hi, int(ids.max()) if ids.size else 0) + 1, N_CHANNELS), np.float32)
+    table[ids] = encodings.astype(np.float32)
+    h, w = instances.shape
+    flat = table.take(instances.reshape(-1), axis=0)  # (H*W, 8); `take` beats fancy indexing
+    return np.ascontiguousarray(flat.T).reshape(N_CHANNELS, h, w)
 
 
 def costmap_from_guidance(guidance: object) -> np.ndarray:

@@ -24,6 +24,7 @@ def frame_poses(route: np.ndarray, spacing: float = FRAME_SPACING) -> np.ndarray
 
 GLANCE_MIN_PIXELS = 50  # the goal counts as imaged when it covers this many pixels
 GLANCE_CANDIDATES = 12  # route poses tried, nearest to the goal first
+assert MIN_MASK_PIXELS < GLANCE_MIN_PIXELS, "unmapped_goal relies on it"
 
 
 def render_traversal(
@@ -71,14 +72,31 @@ def render_traversal(
 def unmapped_goal(sim: object) -> Callable[[object], str | None]:
     """For make_episodes(refuse=...): why an episode's goal would not be in its teach-run map
     (no teach frame, glance included, images it with MIN_MASK_PIXELS), else None. Such an
-    episode no method can solve: the planner has no node to plan to."""
+    episode no method can solve: the planner has no node to plan to.
+
+    The same answer as rendering the teach run with `render_traversal` and counting the goal's
+    pixels, at a fraction of the cost: ids only (no colour pass; the ids are the same bit for
+    bit), frames nearest the goal first, and it stops at the first frame that images the goal
+    well enough. Only when none does, it tries the glances `render_traversal` would."""
+
+    def goal_px(pose: np.ndarray, h: float, goal: int) -> int:
+        return int((sim.render(pose=pose, camera_height=h, rgb=False).instances == goal).sum())
 
     def why(ep) -> str | None:
-        trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
-        px = int((trav.instances == ep.goal_object).reshape(len(trav.instances), -1).sum(1).max())
-        if px < MIN_MASK_PIXELS:
-            return f"goal imaged with < {MIN_MASK_PIXELS} px in every teach frame: not in the map"
-        return None
+        h = sim.cfg.map_camera_height
+        poses = frame_poses(ep.teach_route)
+        gx, gy = ep.goal_xy
+        order = np.argsort(np.hypot(poses[:, 0] - gx, poses[:, 1] - gy))
+        if any(goal_px(poses[i], h, ep.goal_object) >= MIN_MASK_PIXELS for i in order):
+            return None
+        # No frame reaches MIN_MASK_PIXELS (< GLANCE_MIN_PIXELS), so render_traversal glances:
+        # the first candidate imaging the goal with GLANCE_MIN_PIXELS joins the run.
+        for i in order[:GLANCE_CANDIDATES]:
+            x, y = poses[i, :2]
+            glance = np.array([x, y, np.arctan2(gy - y, gx - x)])
+            if goal_px(glance, h, ep.goal_object) >= GLANCE_MIN_PIXELS:
+                return None
+        return f"goal imaged with < {MIN_MASK_PIXELS} px in every teach frame: not in the map"
 
     return why
 

@@ -63,27 +63,29 @@ class Simulator:
         return self.pose
 
     def _in_contact(self) -> bool:
-        c = self.data.contact
         n = self.data.ncon
-        return bool(
-            n and np.any((c.geom1[:n] == self._robot_geom) | (c.geom2[:n] == self._robot_geom))
-        )
+        if not n:
+            return False
+        c = self.data.contact
+        return bool(np.any((c.geom1[:n] == self._robot_geom) | (c.geom2[:n] == self._robot_geom)))
 
     def step(self, v: float, w: float, dt: float | None = None) -> StepResult:
         """Drive with forward speed v (m/s) and turn rate w (rad/s) for dt seconds."""
         dt = self.cfg.step_dt if dt is None else dt
         n = max(1, round(dt / self.cfg.physics_dt))
+        model, data = self.model, self.data
+        qpos, ctrl = data.qpos, data.ctrl  # views of the state mj_step updates in place
         collided, travelled = False, 0.0
-        prev = self.data.qpos[:2].copy()
+        px, py = float(qpos[0]), float(qpos[1])
         for _ in range(n):
-            yaw = float(self.data.qpos[2])
+            yaw = float(qpos[2])
             # unicycle: commanded body velocity expressed in the world frame of the slide joints
-            self.data.ctrl[:] = (v * math.cos(yaw), v * math.sin(yaw), w)
-            mujoco.mj_step(self.model, self.data)
+            ctrl[:] = (v * math.cos(yaw), v * math.sin(yaw), w)
+            mujoco.mj_step(model, data)
             collided |= self._in_contact()
-            cur = self.data.qpos[:2]
-            travelled += float(np.hypot(*(cur - prev)))
-            prev = cur.copy()
+            x, y = float(qpos[0]), float(qpos[1])
+            travelled += float(np.hypot(x - px, y - py))
+            px, py = x, y
         return StepResult(self.pose, collided, travelled)
 
     # -- camera -----------------------------------------------------------------------------

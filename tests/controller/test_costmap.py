@@ -58,6 +58,33 @@ def test_id_image_matches_masks_and_skips_unlisted_ids():
     np.testing.assert_array_equal(from_ids[:, 2, 5], np.zeros(8))
 
 
+def test_id_lookup_equals_mask_product_bit_for_bit():
+    """The id image's table lookup gives the mask product's exact bits (zero signs too), for
+    any id dtype, unlisted and uncovered pixels, all-negative channels and exact zeros; ids the
+    lookup cannot take (repeated, negative) go through the mask product."""
+    rng = np.random.default_rng(3)
+    for trial in range(400):
+        n = int(rng.integers(1, 400))
+        inst = rng.integers(0, n, (60, 80)).astype((np.int64, np.int32, np.uint16)[trial % 3])
+        if trial % 4 == 0:
+            inst[:, :40] = n + 5  # an id nobody lists
+        ids = rng.choice(n + 10, size=min(int(rng.integers(0, 150)), n + 10), replace=False)
+        enc = rng.standard_normal((ids.size, 8))
+        if trial % 2:
+            enc = -np.abs(enc)  # the product's sums of -0 products
+        if trial % 5 == 0 and ids.size:
+            enc[0, ::2] = 0.0
+        product = cm.paint(cm.masks_from_ids(inst, ids), enc)
+        lookup = cm.paint_ids(inst, ids, enc)
+        assert lookup is not None and lookup.shape == product.shape == (8, 60, 80)
+        assert lookup.tobytes() == product.tobytes(), trial
+    inst = rng.integers(0, 20, (6, 8))
+    assert cm.paint_ids(inst, np.array([3, 3]), np.ones((2, 8))) is None
+    assert cm.paint_ids(inst, np.array([-1, 3]), np.ones((2, 8))) is None
+    twice = cm.build_costmap(inst, [3, 3], [1.0, 2.0], OUTLIER)  # overlapping masks add up
+    np.testing.assert_allclose(twice[:, inst == 3].T[0], np.add(ENC_0, ENC_1), atol=1e-6)
+
+
 def test_all_equal_and_all_outlier():
     np.testing.assert_array_equal(cm.normalise_distances(np.array([3.0, 3.0]), OUTLIER), [0.0, 0.0])
     np.testing.assert_array_equal(

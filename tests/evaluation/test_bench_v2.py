@@ -148,8 +148,9 @@ def test_version_2_goals_are_always_in_the_map(tmp_path):
     from services.sim.episodes import make_episodes
     from services.sim.geodesic import Geodesic
     from services.sim.scene import generate_scene
-    from services.sim.traversal import unmapped_goal
+    from services.sim.traversal import render_traversal, unmapped_goal
     from services.sim.world import Simulator
+    from shared.conventions import MIN_MASK_PIXELS
 
     scene = generate_scene(900, 2)
     sim, geo = Simulator(scene), Geodesic(scene)
@@ -161,6 +162,13 @@ def test_version_2_goals_are_always_in_the_map(tmp_path):
             and scene.object_by_id(plain[0].goal_object).category == "switch"
         )
         kept = make_episodes(900, "alt_goal", 3, geodesic=geo, refuse=refuse)
+        # the refusal answers as counting the goal's pixels in the whole rendered teach run
+        for ep in [*plain, *kept]:
+            trav = render_traversal(
+                sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object
+            )
+            px = (trav.instances == ep.goal_object).reshape(len(trav.instances), -1).sum(1)
+            assert (refuse(ep) is None) == (px.max() >= MIN_MASK_PIXELS), ep.episode_id
         # the refused draw is not among the kept ones (the same object may return with another
         # start, whose teach route does image it)
         assert not any(
