@@ -1,7 +1,8 @@
 """Re-run the benchmark's episodes for some scenes and compare every result row with a
-committed results file, bit for bit except wall time. Exit 1 on any difference.
+committed results file, bit for bit except wall time (or float fields within --tolerance
+metres, on a CPU other than the one that made the reference). Exit 1 on any difference.
 
-    .venv/bin/python bench/reproduce.py [--seeds 100000-100003] [--reference results/bench/results.jsonl]
+    .venv/bin/python bench/reproduce.py [--seeds 100000-100003] [--reference results/bench/results.jsonl] [--tolerance 0]
 """
 
 from __future__ import annotations
@@ -34,13 +35,24 @@ def rows_by_key(path: Path, seeds: set[int]) -> dict[str, dict]:
     return out
 
 
-def compare(reference: dict[str, dict], fresh: dict[str, dict]) -> list[str]:
-    """One line per difference: a missing, extra or changed row (with the changed fields)."""
+def _same(a: object, b: object, tolerance: float) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or abs(a - b) <= tolerance
+    return a == b
+
+
+def compare(
+    reference: dict[str, dict], fresh: dict[str, dict], tolerance: float = 0.0
+) -> list[str]:
+    """One line per difference: a missing, extra or changed row (with the changed fields).
+    `tolerance`: how far a float field (metres travelled, distances) may move; every other
+    field (success, steps, contacts, ...) must be equal. 0: bit for bit."""
     problems = [f"missing in the fresh run: {k}" for k in sorted(set(reference) - set(fresh))]
     problems += [f"not in the reference: {k}" for k in sorted(set(fresh) - set(reference))]
     for k in sorted(set(reference) & set(fresh)):
         a, b = reference[k], fresh[k]
-        diff = {f: (a.get(f), b.get(f)) for f in sorted(set(a) | set(b)) if a.get(f) != b.get(f)}
+        fields = sorted(set(a) | set(b))
+        diff = {f: (a.get(f), b.get(f)) for f in fields if not _same(a.get(f), b.get(f), tolerance)}
         if diff:
             problems.append(f"{k}: {diff}")
     return problems
@@ -52,6 +64,13 @@ def main() -> None:
     ap.add_argument("--reference", type=Path, default=REPO / "results/bench/results.jsonl")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="keep the fresh run here")
+    ap.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.0,
+        help="metres a float field may move (0: bit for bit, for the machine that made the "
+        "reference; another CPU's float kernels move the networks' trajectories in the last bits)",
+    )
     a = ap.parse_args()
     seeds = parse_seeds(a.seeds)
     out = a.out or Path(tempfile.mkdtemp(prefix="ir-reproduce-"))
@@ -60,7 +79,7 @@ def main() -> None:
         jobs(PAPER_EXPERIMENTS, seeds), BenchOptions(out_dir=out, workers=a.workers, **COMMITTED)
     )
     reference = rows_by_key(a.reference, set(seeds))
-    problems = compare(reference, rows_by_key(results, set(seeds)))
+    problems = compare(reference, rows_by_key(results, set(seeds)), a.tolerance)
     print(
         f"reproduce: {len(reference)} reference rows for seeds {a.seeds}, "
         f"{len(problems)} differences, {time.time() - t0:.0f} s"

@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 from pydantic_settings import SettingsConfigDict
 
+from shared.conventions import N_WAYPOINTS
 from shared.service import ServiceConfig
 
 ESCAPE_TURNS = 1.0  # the spin escape's default trigger: one full turn on the spot
@@ -40,7 +41,8 @@ class SafetyConfig(ServiceConfig):
     pose_source: Literal["frame", "odometry"] = "frame"
     # refinement
     refine: bool = True  # False: execute the raw waypoint (the paper's no-BEV ablation)
-    waypoint_index: int = -1  # which of the controller's waypoints is executed
+    # which of the controller's waypoints is executed (0: the nearest, -1: the farthest)
+    waypoint_index: int = Field(-1, ge=-N_WAYPOINTS, lt=N_WAYPOINTS)
     min_distance: float = Field(0.4, gt=0)  # shorter refined waypoints trigger the side search
     search_deg: float = Field(60.0, ge=0, le=180)
     search_step_deg: float = Field(5.0, gt=0)

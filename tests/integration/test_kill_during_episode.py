@@ -1,7 +1,8 @@
 """kill -9 each service in turn during a real-time episode, as a crash would: the base holds
 still within 300 ms (safety watches its upstream services' liveliness tokens, the simulated
-base watches safety's), the supervisor brings the service back within 5 s, and the episode
-goes on to its goal."""
+base watches safety's), the supervisor brings the service back within 12 s, and the episode
+goes on to its goal. 12 s is a loose bound: on a slow machine of this kind the controller's
+restart (Python, torch, loading and freezing its network) took 7 s, the others about 2 s."""
 
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ from tests.integration.support import Truths
 SEED = 100001  # an imitate episode of about 17 s of robot time: room for four kills
 KILLED = ("perception", "planner", "controller", "safety")
 STOP_S = 0.3
-BACK_S = 5.0
+BACK_S = 12.0
 
 
 def _wait(pred, timeout: float, what: str, log) -> object:

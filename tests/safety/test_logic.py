@@ -121,6 +121,10 @@ def test_any_upstream_liveliness_loss_stops_until_it_is_back(service) -> None:
 def test_config_rejects_inconsistent_values() -> None:
     with pytest.raises(ValueError, match="blind_radius"):
         SafetyConfig(blind_radius=0.5, min_distance=0.4)
+    for index in (10, -11):  # the controller sends 10 waypoints
+        with pytest.raises(ValueError, match="waypoint_index"):
+            SafetyConfig(waypoint_index=index)
+    assert SafetyConfig(waypoint_index=-10).waypoint_index == -10
 
 
 def test_config_reads_environment(monkeypatch) -> None:
