@@ -65,12 +65,13 @@ def build_costmap(
         inst = np.asarray(instances)
         if inst.ndim != 2:
             raise ValueError(f"instances must be (H, W), got shape {inst.shape}")
-        enc = encode(normalise_distances(dist, outlier))
-        painted = paint_ids(inst, ids, enc)
-        return painted if painted is not None else paint(masks_from_ids(inst, ids), enc)
-    if masks.ndim != 3 or masks.shape[0] != ids.size:
+    elif masks.ndim != 3 or masks.shape[0] != ids.size:
         raise ValueError(f"masks must be (K={ids.size}, H, W) bool, got shape {masks.shape}")
-    return paint(masks.astype(bool, copy=False), encode(normalise_distances(dist, outlier)))
+    enc = encode(normalise_distances(dist, outlier))
+    if masks is not None:
+        return paint(masks.astype(bool, copy=False), enc)
+    painted = paint_ids(inst, ids, enc)
+    return painted if painted is not None else paint(masks_from_ids(inst, ids), enc)
 
 
 def paint_ids(instances: np.ndarray, ids: np.ndarray, encodings: np.ndarray) -> np.ndarray | None:

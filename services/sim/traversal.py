@@ -47,15 +47,10 @@ def render_traversal(
     if look_at is not None and look_object is not None:
         seen = max(int((o.instances == look_object).sum()) for o in obs)
         if seen < GLANCE_MIN_PIXELS:
-            gx, gy = look_at
-            order = np.argsort(np.hypot(poses[:, 0] - gx, poses[:, 1] - gy))
-            for i in order[:GLANCE_CANDIDATES]:
-                x, y = poses[i, :2]
-                glance = sim.render(
-                    pose=np.array([x, y, np.arctan2(gy - y, gx - x)]), camera_height=h
-                )
+            for i, pose in glances(poses, look_at):
+                glance = sim.render(pose=pose, camera_height=h)
                 if int((glance.instances == look_object).sum()) >= GLANCE_MIN_PIXELS:
-                    obs.insert(int(i) + 1, glance)
+                    obs.insert(i + 1, glance)
                     break
     return Traversal(
         rgb=np.stack([o.rgb for o in obs]),
@@ -67,6 +62,20 @@ def render_traversal(
         scene_seed=int(sim.scene.seed),
         categories=dict(sim.scene.categories),
     )
+
+
+def nearest_first(poses: np.ndarray, xy: tuple[float, float]) -> np.ndarray:
+    """Indices of `poses` (M, 3) by their distance to the point `xy`, nearest first."""
+    return np.argsort(np.hypot(poses[:, 0] - xy[0], poses[:, 1] - xy[1]))
+
+
+def glances(poses: np.ndarray, goal_xy: tuple[float, float]) -> Iterator[tuple[int, np.ndarray]]:
+    """(route index, pose) of the glances a teach run tries at its goal: from the
+    GLANCE_CANDIDATES route poses nearest the goal, nearest first, facing the goal."""
+    gx, gy = goal_xy
+    for i in nearest_first(poses, goal_xy)[:GLANCE_CANDIDATES]:
+        x, y = poses[i, :2]
+        yield int(i), np.array([x, y, np.arctan2(gy - y, gx - x)])
 
 
 def unmapped_goal(sim: object) -> Callable[[object], str | None]:
@@ -85,17 +94,16 @@ def unmapped_goal(sim: object) -> Callable[[object], str | None]:
     def why(ep) -> str | None:
         h = sim.cfg.map_camera_height
         poses = frame_poses(ep.teach_route)
-        gx, gy = ep.goal_xy
-        order = np.argsort(np.hypot(poses[:, 0] - gx, poses[:, 1] - gy))
+        order = nearest_first(poses, ep.goal_xy)
         if any(goal_px(poses[i], h, ep.goal_object) >= MIN_MASK_PIXELS for i in order):
             return None
         # No frame reaches MIN_MASK_PIXELS (< GLANCE_MIN_PIXELS), so render_traversal glances:
-        # the first candidate imaging the goal with GLANCE_MIN_PIXELS joins the run.
-        for i in order[:GLANCE_CANDIDATES]:
-            x, y = poses[i, :2]
-            glance = np.array([x, y, np.arctan2(gy - y, gx - x)])
-            if goal_px(glance, h, ep.goal_object) >= GLANCE_MIN_PIXELS:
-                return None
+        # the first glance imaging the goal with GLANCE_MIN_PIXELS joins the run.
+        if any(
+            goal_px(pose, h, ep.goal_object) >= GLANCE_MIN_PIXELS
+            for _, pose in glances(poses, ep.goal_xy)
+        ):
+            return None
         return f"goal imaged with < {MIN_MASK_PIXELS} px in every teach frame: not in the map"
 
     return why
