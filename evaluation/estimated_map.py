@@ -32,7 +32,7 @@ from services.perception.estimated.mapfeatures import image_features, save_map_f
 from services.planner.builder import ImageNodes, build_map
 from services.sim.traversal import render_traversal
 from shared.conventions import MAP_SUFFIX
-from shared.mapfile import private_tmp, save_map
+from shared.mapfile import replacing, save_map
 from shared.topomap import TopoMap
 
 WINDOW = 3  # each teach image against the next three
@@ -169,11 +169,9 @@ def estimated_map_for(ep, sim, cache_dir: Path, segmenter) -> tuple[Path, int]:
         trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
         topo, _assoc = build_estimated_map(trav, segmenter, source=f"episode {ep.episode_id}")
         save_map_features(image_features(trav.rgb), path)
-        tmp = private_tmp(path)
-        save_map(topo, tmp)
-        tmp.replace(path)
+        with replacing(path) as tmp:
+            save_map(topo, tmp)
         goal = goal_in_estimated_map(topo, trav.instances, ep.goal_object)
-        tmp_goal = private_tmp(goal_file)
-        tmp_goal.write_text(f"{goal}\n")
-        tmp_goal.replace(goal_file)
+        with replacing(goal_file) as tmp:
+            tmp.write_text(f"{goal}\n")
     return path, int(goal_file.read_text())

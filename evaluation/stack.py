@@ -21,7 +21,7 @@ from services.sim.traversal import render_traversal
 from services.sim.world import Simulator
 from shared.conventions import MAP_SUFFIX, STRUCTURE_IDS
 from shared.inproc import InProcess
-from shared.mapfile import private_tmp, save_map
+from shared.mapfile import replacing, save_map
 from shared.service import ServiceConfig
 
 
@@ -51,12 +51,11 @@ def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
     if not path.exists():
         cache_dir.mkdir(parents=True, exist_ok=True)
         trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
-        tmp = private_tmp(path)
         topo = build_map(
             trav, source=f"episode {ep.episode_id}", structure_ids=sim.scene.structure_ids
         )
-        save_map(topo, tmp)
-        tmp.replace(path)  # atomic: parallel workers never read half a map
+        with replacing(path) as tmp:  # parallel workers never read half a map
+            save_map(topo, tmp)
     return path
 
 

@@ -7,6 +7,8 @@ Every problem raises MapError naming the file and what to do.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +40,20 @@ def private_tmp(path: str | Path, suffix: str = ".tmp") -> Path:
     file of their own, and the last rename wins."""
     p = Path(path)
     return p.with_name(f"{p.name}.{os.getpid()}{suffix}")
+
+
+@contextmanager
+def replacing(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
+    """Write-then-rename: the block writes the `private_tmp` name it is given, which then
+    replaces `path` in one rename, so a reader never sees half a file. If the block raises,
+    the temporary file is removed and `path` stays as it was."""
+    tmp = private_tmp(path, suffix)
+    try:
+        yield tmp
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    tmp.replace(path)
 
 
 def _enc(a: np.ndarray) -> dict[str, Any]:

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from shared.mapfile import private_tmp
+from shared.mapfile import replacing
 from training.data import DataConfig, data_config, expert_labels, goal_field, pack_rows
 from training.dataset import Samples, TensorData, concat, load_dir, load_shard, save_shard
 
@@ -241,9 +241,8 @@ def run_rollouts(job: RolloutJob) -> dict:
         map_path = Path(job.maps_dir) / f"v{job.data.scene_version}-{ep.episode_id}.irmap"
         if not map_path.exists():
             map_path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = private_tmp(map_path)
-            build_route_map(sim, scene, ep, tmp)
-            tmp.replace(map_path)  # atomic: parallel workers never read half a map
+            with replacing(map_path) as tmp:  # parallel workers never read half a map
+                build_route_map(sim, scene, ep, tmp)
         rec = Recorder(rollout_stack(method, map_path, ep.goal_object, scene, job.data, model))
         res = run_episode(ep, rec, sim_logic_for(sim, geo, job.max_steps), "candidate")
         field_nodes = goal_field(geo, ep.goal_object)

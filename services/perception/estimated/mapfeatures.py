@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from services.perception.estimated.features import DESCRIPTOR_DIM, Features, extract_rootsift
-from shared.mapfile import private_tmp
+from shared.mapfile import replacing
 from shared.topomap import MapError
 
 SUFFIX = ".features.npz"
@@ -39,16 +39,15 @@ def save_map_features(features: Sequence[Features], map_path: str | Path) -> Pat
     offsets = np.concatenate([[0], np.cumsum(counts)])
     kp = [f.keypoints for f in features] or [np.zeros((0, 2), np.float32)]
     desc = [f.descriptors for f in features] or [np.zeros((0, DESCRIPTOR_DIM), np.float32)]
-    tmp = private_tmp(out, ".tmp.npz")  # numpy names what it writes *.npz
-    np.savez_compressed(
-        tmp,
-        format=np.array(FORMAT),
-        offsets=offsets,
-        keypoints=np.concatenate(kp).astype(np.float32),
-        # RootSIFT entries lie in [0, 1]: float16 keeps matching unchanged at half the size
-        descriptors=np.concatenate(desc).astype(np.float16),
-    )
-    tmp.replace(out)
+    with replacing(out, ".tmp.npz") as tmp:  # numpy names what it writes *.npz
+        np.savez_compressed(
+            tmp,
+            format=np.array(FORMAT),
+            offsets=offsets,
+            keypoints=np.concatenate(kp).astype(np.float32),
+            # RootSIFT entries lie in [0, 1]: float16 keeps matching unchanged at half the size
+            descriptors=np.concatenate(desc).astype(np.float16),
+        )
     return out
 
 

@@ -7,10 +7,11 @@ import multiprocessing as mp
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from services.perception.estimated.features import DESCRIPTOR_DIM, Features
 from services.perception.estimated.mapfeatures import load_map_features, save_map_features
-from shared.mapfile import private_tmp
+from shared.mapfile import private_tmp, replacing
 
 IMAGES = 3
 
@@ -36,6 +37,22 @@ def test_temporary_names_are_private_to_the_process(tmp_path: Path) -> None:
     a = private_tmp(tmp_path / "m.irmap")
     assert a.parent == tmp_path and a != tmp_path / "m.irmap" and a.name.endswith(".tmp")
     assert private_tmp(tmp_path / "m.irmap", ".tmp.npz").name.endswith(".tmp.npz")
+
+
+def test_replacing_renames_a_whole_file_and_leaves_nothing_on_error(tmp_path: Path) -> None:
+    target = tmp_path / "m.irmap.goal"
+    target.write_text("old\n")
+    with pytest.raises(RuntimeError, match="half written"):
+        with replacing(target) as tmp:
+            tmp.write_text("ne")
+            raise RuntimeError("half written")
+    assert target.read_text() == "old\n"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["m.irmap.goal"]
+    with replacing(target) as tmp:
+        tmp.write_text("new\n")
+        assert target.read_text() == "old\n"  # untouched until the block ends
+    assert target.read_text() == "new\n"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["m.irmap.goal"]
 
 
 def test_two_processes_writing_the_same_features_file(tmp_path: Path) -> None:
