@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from services.controller.model import ModelConfig, WaypointNet, load_base_into, save_checkpoint
 from training.dataset import Samples, TensorData, load_dir
@@ -166,7 +167,8 @@ def train_stage(
     hist["val_step"].append(0)
     hist["val"].append(evaluate(model, val))
     t0 = time.perf_counter()
-    for step in range(1, steps + 1):
+    bar = tqdm(range(1, steps + 1), desc=f"train {label}", unit="step", disable=steps == 0)
+    for step in bar:
         model.train()
         for g in opt.param_groups:  # cosine decay to 10% keeps late steps from undoing progress
             g["lr"] = lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * (step - 1) / max(1, steps))))
@@ -185,9 +187,8 @@ def train_stage(
         if step % cfg.eval_every == 0 or step == steps:
             hist["val_step"].append(step)
             hist["val"].append(evaluate(model, val))
-            print(
-                f"stage={label} step={step}/{steps} train={hist['train'][-1]:.4f} val={hist['val'][-1]:.4f}",
-                flush=True,
+            bar.write(
+                f"stage={label} step={step}/{steps} train={hist['train'][-1]:.4f} val={hist['val'][-1]:.4f}"
             )
     hist["seconds"] = time.perf_counter() - t0
     hist["samples_per_s"] = steps * cfg.batch_size / max(hist["seconds"], 1e-9)
