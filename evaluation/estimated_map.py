@@ -36,7 +36,7 @@ from shared.mapfile import replacing, save_map
 from shared.topomap import TopoMap
 
 WINDOW = 3  # each teach image against the next three
-MIN_SCORE = 3  # verified matches inside both masks (chosen on validation scenes)
+MIN_SCORE = 2  # verified matches inside both masks (chosen on validation scenes)
 MIN_INLIERS = 15  # an image pair with fewer verified matches associates nothing
 
 

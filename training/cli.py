@@ -236,15 +236,28 @@ def seg_cmd(
     out: str | None = typer.Option(None, "-o", "--out", help="where the ONNX file and record go"),
     train_seeds: str | None = typer.Option(None, help="version-2 training scenes, e.g. '0-127'"),
     val_seeds: str | None = typer.Option(None, help="validation scenes, disjoint from training"),
-    steps: int | None = typer.Option(None, help="training steps"),
+    steps: int | None = typer.Option(None, help="training steps of the half-resolution trunk"),
+    refine_steps: int | None = typer.Option(None, help="training steps of the refinement"),
+    init_from: str | None = typer.Option(
+        None, help="a trained trunk (segmenter.pt): train only the refinement on top of it"
+    ),
+    threads: int | None = typer.Option(None, help="torch threads"),
 ) -> None:
     """Class-agnostic instance segmentation (estimated perception): render version-2 scenes at
-    both camera heights, train the U-Net, export it to ONNX with its training record."""
+    both camera heights, train the U-Net trunk and its full-resolution refinement, export it
+    to ONNX with its training record."""
     from training.segmentation import RECORD_FILE, get_config, run
 
     try:
         cfg = get_config(
-            config, out_dir=out, train_seeds=train_seeds, val_seeds=val_seeds, steps=steps
+            config,
+            out_dir=out,
+            train_seeds=train_seeds,
+            val_seeds=val_seeds,
+            steps=steps,
+            refine_steps=refine_steps,
+            init_from=init_from,
+            threads=threads,
         )
     except ValueError as e:
         raise typer.BadParameter(str(e), param_hint="--config") from e

@@ -2,7 +2,9 @@
 FastSAM, a small U-Net trained on the simulator's own masks (training/segmentation.py).
 
 The network predicts two maps, foreground (any object, wall segment or door part; not floor or
-ceiling) and instance boundary. Instances = connected components of foreground minus boundary,
+ceiling) and instance boundary, at the camera's resolution: a U-Net at half resolution plus a
+full-resolution refinement stage (thin door-frame sides and far wall segments are a few pixels
+wide). Instances = connected components of foreground minus boundary,
 grown back over the foreground. Inference runs the exported ONNX file with OpenCV's dnn module,
 so a perception host needs no torch. `preprocess` is the one input encoding of training and
 inference.
@@ -18,7 +20,8 @@ import numpy as np
 
 Intrinsics = tuple[float, float, float, float]  # (fx, fy, cx, cy) in pixels
 
-NET_SHAPE = (120, 160)  # rows x cols the network sees: the 240x320 camera at half resolution
+INPUT_SHAPE = (240, 320)  # rows x cols of the network input: the camera's resolution
+TRUNK_SHAPE = (120, 160)  # the U-Net's own resolution: half the input's
 IN_CHANNELS = 5  # R, G, B, depth, height above the floor
 # RGB as (x / 255 - mean) / std; the simulator's textures have about this spread
 RGB_MEAN, RGB_STD = 0.5, 0.25
@@ -69,16 +72,18 @@ def subsample(image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 def preprocess(
     rgb: np.ndarray, depth: np.ndarray, camera_height: float, intrinsics: Intrinsics
 ) -> np.ndarray:
-    """One frame -> the network input (5, 120, 160) float32: normalised RGB, depth clipped to
+    """One frame -> the network input (5, 240, 320) float32: normalised RGB, depth clipped to
     [0, DEPTH_MAX] and scaled to [0, 1], height above the floor scaled to [0, 1].
 
-    Depth and height are subsampled (nearest: a mean across a depth edge is a point in the
-    air), RGB is area-averaged. Raises ValueError naming the bad input."""
+    A frame of another size is resampled: depth and height by nearest neighbour (a mean across
+    a depth edge is a point in the air), RGB by area. Raises ValueError naming the bad input."""
     _check_frame(rgb, depth, camera_height, intrinsics)
-    h, w = NET_SHAPE
-    up = subsample(height_above_floor(depth, camera_height, intrinsics), NET_SHAPE)  # (h, w)
-    d = subsample(depth, NET_SHAPE)  # (h, w)
-    colour = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA).astype(np.float32)
+    h, w = INPUT_SHAPE
+    up = subsample(height_above_floor(depth, camera_height, intrinsics), INPUT_SHAPE)  # (h, w)
+    d = subsample(depth, INPUT_SHAPE)  # (h, w)
+    if rgb.shape[:2] != INPUT_SHAPE:
+        rgb = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
+    colour = rgb.astype(np.float32)
     colour = (colour / 255.0 - RGB_MEAN) / RGB_STD  # (h, w, 3)
     lo, hi = HEIGHT_RANGE
     x = np.empty((IN_CHANNELS, h, w), np.float32)
@@ -90,14 +95,15 @@ def preprocess(
 
 @dataclass(frozen=True)
 class PostProcess:
-    """Logits -> instances. Thresholds are on probabilities; sizes in network pixels."""
+    """Logits -> instances. Thresholds are on probabilities; sizes in pixels of the maps."""
 
     fg_threshold: float = 0.5
     # chosen with the shipped model on validation scenes 900-909 (bench/segmentation.py
-    # --boundary ... --min-seed ...): a low boundary threshold splits touching objects the
-    # network's soft boundaries would merge, a 6 px seed drops the fragments that makes
-    boundary_threshold: float = 0.2
-    min_seed_pixels: int = 6
+    # --boundary ... --min-seed ...): the highest recall@0.5 that keeps precision@0.5 >= 0.65
+    # at both camera heights. A low boundary threshold splits touching objects the network's
+    # soft boundaries would merge; a 9 px seed (full resolution) drops the fragments it makes
+    boundary_threshold: float = 0.1
+    min_seed_pixels: int = 9
     # growth steps of one pixel: the boundary band is 1-3 px wide, so seeds meet long before
     max_grow_steps: int = 16
 
@@ -169,12 +175,13 @@ class Segmenter:
         self.params = params
 
     def logits(self, x: np.ndarray) -> np.ndarray:
-        """(5, 120, 160) float32 from preprocess() -> (2, 120, 160) float32 logits (channel 0
-        foreground, 1 boundary)."""
-        if x.shape != (IN_CHANNELS, *NET_SHAPE) or x.dtype != np.float32:
+        """(5, 240, 320) float32 from preprocess() -> (2, h, w) float32 logits (channel 0
+        foreground, 1 boundary) at the model's output resolution: the input's, or half of it
+        for a model without the refinement stage."""
+        if x.shape != (IN_CHANNELS, *INPUT_SHAPE) or x.dtype != np.float32:
             raise ValueError(
-                f"network input must be float32 ({IN_CHANNELS}, {NET_SHAPE[0]}, {NET_SHAPE[1]}) "
-                f"from preprocess(), got {x.dtype} {x.shape}"
+                f"network input must be float32 ({IN_CHANNELS}, {INPUT_SHAPE[0]}, "
+                f"{INPUT_SHAPE[1]}) from preprocess(), got {x.dtype} {x.shape}"
             )
         self.net.setInput(np.ascontiguousarray(x[None]))
         return np.asarray(self.net.forward(), np.float32)[0]

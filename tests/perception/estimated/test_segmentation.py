@@ -9,7 +9,7 @@ import pytest
 from services.perception.estimated.segmentation import (
     DEPTH_MAX,
     IN_CHANNELS,
-    NET_SHAPE,
+    INPUT_SHAPE,
     PostProcess,
     Segmenter,
     height_above_floor,
@@ -83,7 +83,7 @@ def test_height_channel_of_a_flat_floor_is_zero():
     up = height_above_floor(depth, h, K)
     assert np.abs(up[below[:, 0]]).max() < 1e-4
     x = preprocess(np.zeros((240, 320, 3), np.uint8), depth, h, K)
-    assert x.shape == (IN_CHANNELS, *NET_SHAPE)
+    assert x.shape == (IN_CHANNELS, *INPUT_SHAPE)
     assert x.dtype == np.float32
     assert np.all((x[3] >= 0) & (x[3] <= 1)) and np.all((x[4] >= 0) & (x[4] <= 1))
     # far depth saturates at DEPTH_MAX instead of growing without bound

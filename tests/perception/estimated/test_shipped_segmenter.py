@@ -1,6 +1,7 @@
 """The shipped segmenter on validation frames (both camera heights) of two scenes: recall and
-precision at IoU 0.5 just under what bench/segmentation.py measured there (1.3 m: 0.570 /
-0.639, 0.4 m: 0.479 / 0.584), so a worse model or post-processing fails here."""
+precision at IoU 0.5 just under what the shipped model and post-processing score there (1.3 m:
+0.654 / 0.593, 0.4 m: 0.673 / 0.606), so a worse model or post-processing fails here (the
+half-resolution model before it scored 0.570 / 0.639 and 0.479 / 0.584)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from services.perception.estimated.segmentation_metrics import object_scores, po
 from shared.launcher import REPO
 
 MODEL = REPO / "weights" / "seg" / "segmenter.onnx"
-FLOOR = {1.3: (0.54, 0.61), 0.4: (0.45, 0.55)}  # (recall, precision) at IoU 0.5
+FLOOR = {1.3: (0.63, 0.57), 0.4: (0.65, 0.58)}  # (recall, precision) at IoU 0.5
 
 
 @pytest.mark.timeout(300)
