@@ -261,6 +261,10 @@ def seg_cmd(
         )
     except ValueError as e:
         raise typer.BadParameter(str(e), param_hint="--config") from e
+    if init_from and not Path(init_from).is_file():
+        raise typer.BadParameter(
+            f"{init_from!r}: no such trunk checkpoint", param_hint="--init-from"
+        )
     record = run(cfg)
     typer.echo(json.dumps(record["val_metrics"], indent=1))
     typer.echo(f"record: {Path(cfg.out_dir) / RECORD_FILE}")

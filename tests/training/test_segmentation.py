@@ -146,3 +146,13 @@ def test_a_refined_net_starts_as_its_trunk_and_the_trunk_sees_the_frame_at_half_
     np.testing.assert_allclose(halved[:3], rgb_half, atol=1e-5)
     with pytest.raises(ValueError, match=r"widths \(4, 8, 16\), the config \(4, 8\)"):
         seg._load_trunk(seg.SegNet((4, 8), refine=4), path)
+
+
+def test_cli_names_a_missing_trunk_before_rendering():
+    from intentreact.cli import build_app
+
+    result = CliRunner().invoke(
+        build_app(), ["train", "seg", "--config", "tiny", "--init-from", "no-such-trunk.pt"]
+    )
+    assert result.exit_code == 2, result.output
+    assert "no-such-trunk.pt" in result.output and "--init-from" in result.output
