@@ -63,7 +63,10 @@ def height_above_floor(
 
 def subsample(image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Nearest-neighbour resampling of the first two axes to `shape` (rows, cols); used for
-    depth, height, labels and the way back from network to camera resolution."""
+    depth, height, labels and the way back from network to camera resolution. An image
+    already of that shape is returned as it is (no copy)."""
+    if image.shape[:2] == tuple(shape):
+        return image
     rows = np.arange(shape[0]) * image.shape[0] // shape[0]
     cols = np.arange(shape[1]) * image.shape[1] // shape[1]
     return image[np.ix_(rows, cols)]
