@@ -240,18 +240,27 @@ def throughput(endpoint: str, robot_id: str, n: int) -> dict[str, float]:
 
 def report(res: dict, rates: dict) -> dict:
     hdr = f"{'size':>6} {'bytes':>8} " + " ".join(f"{p + ' p50/p99':>18}" for p in PATHS)
-    print(hdr + f" {'rt/fwd':>7} {'rt/bytes':>8}")
+    print(hdr + f" {'rt/fwd':>7} {'rt/bytes':>8} {'hop +ms':>8}")
     summary = {}
     for name, r in res.items():
         p50 = {p: float(np.percentile(r[p], 50)) for p in PATHS}
         p99 = {p: float(np.percentile(r[p], 99)) for p in PATHS}
         cells = " ".join(f"{p50[p]:8.3f}/{p99[p]:<9.3f}" for p in PATHS)
         rf, rb = p50["runtime"] / p50["raw-fwd"], p50["runtime"] / p50["raw-bytes"]
-        print(f"{name:>6} {r['bytes']:>8} {cells} {rf:7.2f} {rb:8.2f}")
-        summary[name] = {"p50_ms": p50, "p99_ms": p99, "ratio_fwd": rf, "ratio_bytes": rb}
+        hop = (p50["runtime"] - p50["raw-fwd"]) / 2  # a round trip is two hops
+        print(f"{name:>6} {r['bytes']:>8} {cells} {rf:7.2f} {rb:8.2f} {hop:8.3f}")
+        summary[name] = {
+            "p50_ms": p50,
+            "p99_ms": p99,
+            "ratio_fwd": rf,
+            "ratio_bytes": rb,
+            "hop_overhead_ms": hop,
+        }
     print(
         "(ms; rt/fwd = runtime p50 / raw-fwd p50; targets <= 1.3 at 100KB and 1MB, <= 1.5 at "
-        "1KB; raw-codec - raw-bytes is the codec's share, runtime - raw-codec the runtime's)"
+        "1KB; hop +ms = what the runtime adds to each of the two hops, (runtime - raw-fwd) / 2, "
+        "target <= 0.4; raw-codec - raw-bytes is the codec's share, runtime - raw-codec the "
+        "runtime's)"
     )
     print(
         f"small messages (IntentSelect, {rates['bytes']} B, one way): "

@@ -248,6 +248,14 @@ class Bus:
 
         return self.session.declare_subscriber(self.key(suffix), on_sample)
 
+    def listen(self, suffix: str, callback: Callable[[bytes], None]) -> zenoh.Subscriber:
+        """The leanest subscription, for one fixed key: callback(payload bytes), with no key
+        parsing on zenoh's thread. (The copy stays on that thread: made later, on the thread
+        that decodes, a 1 MB payload's fresh allocation page-faults and costs ~10x more.)"""
+        return self.session.declare_subscriber(
+            self.key(suffix), lambda sample: callback(payload_bytes(sample.payload))
+        )
+
     def channel(self, suffix: str, expected: type[Message] | None = None, size: int = 1) -> Channel:
         """Latest-wins channel keeping the newest `size` samples."""
         sub = self.session.declare_subscriber(self.key(suffix), zenoh.handlers.RingChannel(size))

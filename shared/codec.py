@@ -36,13 +36,20 @@ class CodecError(ValueError):
 _WIRE_STR = {np.dtype(n): np.dtype(n).str for n in _DTYPES}
 _FROM_WIRE = {v: k for k, v in _WIRE_STR.items()}
 
+# Array records by content, both ways: a stream's messages repeat the same few records
+# (same dtype, shape and place frame after frame), so each is packed, and parsed and checked,
+# once. Bounded: cleared when full (garbage headers cannot grow it without limit).
+_CACHE_MAX = 4096
+_PACKED: dict[tuple, msgpack.ExtType] = {}
+_PARSED: dict[bytes, tuple[np.dtype, tuple[int, ...], int, int]] = {}
+
 
 class _Encoder:
     """Collects array buffers while msgpack packs the header: arrays become small ext
     records (dtype, shape, offset, nbytes) pointing into the raw buffer section."""
 
     def __init__(self) -> None:
-        self.buffers: list[memoryview] = []
+        self.buffers: list[np.ndarray] = []
         self.offset = 0
 
     def array(self, obj: np.ndarray) -> msgpack.ExtType:
@@ -50,11 +57,17 @@ class _Encoder:
         if wire is None:
             raise CodecError("array", f"dtype {obj.dtype.name} is not supported on the wire")
         a = obj if obj.flags.c_contiguous else np.ascontiguousarray(obj)
-        ref = msgpack.packb([wire, list(a.shape), self.offset, a.nbytes])
+        key = (wire, a.shape, self.offset, a.nbytes)
+        ext = _PACKED.get(key)
+        if ext is None:  # ExtType checks its arguments in Python: ~1.8 us a new one
+            ext = msgpack.ExtType(ARRAY_EXT, msgpack.packb([wire, list(a.shape), *key[2:]]))
+            if len(_PACKED) >= _CACHE_MAX:
+                _PACKED.clear()
+            _PACKED[key] = ext
         if a.nbytes:
-            self.buffers.append(a.data.cast("B"))
+            self.buffers.append(a)  # contiguous: joined as its raw bytes
             self.offset += a.nbytes
-        return msgpack.ExtType(ARRAY_EXT, ref)
+        return ext
 
     def default(self, obj: Any) -> Any:
         if isinstance(obj, np.ndarray):
@@ -64,31 +77,48 @@ class _Encoder:
         raise TypeError(f"cannot encode {type(obj).__name__}")
 
 
+class _Meta:
+    """Per message class: its field names and wire version, looked up once (pydantic's
+    `model_fields` and the version list cost more than the rest of a small header)."""
+
+    __slots__ = ("names", "schema", "version")
+
+    def __init__(self, cls: type[Message]) -> None:
+        self.names = tuple(cls.model_fields)
+        self.schema = cls.schema_name
+        self.version = list(cls.schema_version)
+
+
+_META: dict[type, _Meta] = {}
+
+
 def encode(msg: Message, max_bytes: int = MAX_BYTES) -> bytes:
     """Wire layout: u32 little-endian header length | msgpack header | raw array buffers."""
+    cls = type(msg)
+    meta = _META.get(cls) or _META.setdefault(cls, _Meta(cls))
     enc = _Encoder()
     # Top-level arrays become ext records here: handing msgpack an ndarray sends it through
     # its slow fallback checks before `default` (~5 us per array); nested ones still go there.
     values = msg.__dict__  # pydantic keeps field values here; getattr is ~4x slower
     fields = {}
-    for name in type(msg).model_fields:
+    for name in meta.names:
         v = values[name]
         fields[name] = enc.array(v) if type(v) is np.ndarray else v
-    fields["schema"] = msg.schema_name
-    fields["schema_version"] = list(msg.schema_version)
+    fields["schema"] = meta.schema
+    fields["schema_version"] = meta.version
     try:
         head = msgpack.packb(fields, default=enc.default, use_bin_type=True)
     except CodecError:
         raise
     except (TypeError, ValueError, OverflowError) as e:
-        raise CodecError("validation", f"{msg.schema_name}: cannot encode ({e})") from e
+        raise CodecError("validation", f"{meta.schema}: cannot encode ({e})") from e
     size = 4 + len(head) + enc.offset
     if size > max_bytes:
-        raise CodecError("size", f"{msg.schema_name} is {size} bytes, limit {max_bytes}")
+        raise CodecError("size", f"{meta.schema} is {size} bytes, limit {max_bytes}")
     return b"".join([len(head).to_bytes(4, "little"), head, *enc.buffers])
 
 
-def _parse_ref(data: bytes) -> tuple[np.dtype, list[int], int, int]:
+def _parse_ref(data: bytes) -> tuple[np.dtype, tuple[int, ...], int, int]:
     """Check one array record (dtype, shape, offset, nbytes) from an untrusted header."""
     try:
         dtype_str, shape, offset, nbytes = msgpack.unpackb(data, raw=False)
@@ -112,23 +142,31 @@ def _parse_ref(data: bytes) -> tuple[np.dtype, list[int], int, int]:
             f"shape {tuple(shape)} of {dtype.name} needs "
             f"{n * dtype.itemsize} bytes, header says {nbytes}",
         )
-    return dtype, shape, offset, nbytes
+    return dtype, tuple(shape), offset, nbytes
 
 
 def _array_hook(buf: memoryview) -> Any:
     """An ext hook that turns array records straight into read-only views of `buf` (the
     buffer section), so no second pass over the decoded header is needed."""
 
+    size = len(buf)
+
     def hook(code: int, data: bytes) -> Any:
         if code != ARRAY_EXT:
             raise CodecError("msgpack", f"unknown ext type {code}")
-        dtype, shape, offset, nbytes = _parse_ref(data)
-        if offset + nbytes > len(buf):
+        ref = _PARSED.get(data)
+        if ref is None:
+            ref = _parse_ref(data)
+            if len(_PARSED) >= _CACHE_MAX:
+                _PARSED.clear()
+            _PARSED[data] = ref
+        dtype, shape, offset, nbytes = ref
+        if offset + nbytes > size:
             raise CodecError(
                 "array",
-                f"array of {nbytes} bytes at {offset} runs past the {len(buf)}-byte buffer section",
+                f"array of {nbytes} bytes at {offset} runs past the {size}-byte buffer section",
             )
-        return np.frombuffer(buf, dtype, nbytes // dtype.itemsize, offset).reshape(shape)
+        return np.ndarray(shape, dtype, buf, offset)
 
     return hook
 
@@ -136,8 +174,11 @@ def _array_hook(buf: memoryview) -> Any:
 def _check_version(obj: dict, cls: type[Message]) -> None:
     """The compatibility rule (shared.messages): same major, any minor; fields of a newer
     minor that this build does not know are dropped, so an older reader keeps working."""
-    name, (major, minor) = cls.schema_name, cls.schema_version
     version = obj.pop("schema_version", None)
+    meta = _META.get(cls) or _META.setdefault(cls, _Meta(cls))
+    if version == meta.version and type(version[0]) is int and type(version[1]) is int:
+        return  # this build's own version: the common case
+    name, (major, minor) = cls.schema_name, cls.schema_version
     if not (
         isinstance(version, list)
         and len(version) == 2
@@ -165,18 +206,18 @@ def decode(
     """Decode and validate one message; `expected` restricts the schema."""
     if len(data) > max_bytes:
         raise CodecError("size", f"payload is {len(data)} bytes, limit {max_bytes}")
+    n = len(data)
+    if n < 4:
+        raise CodecError("msgpack", f"payload of {n} bytes is shorter than the header")
+    head_len = int.from_bytes(data[:4], "little")
+    if head_len > n - 4:
+        raise CodecError("msgpack", f"header length {head_len} exceeds payload {n}")
     view = memoryview(data)
-    if len(view) < 4:
-        raise CodecError("msgpack", f"payload of {len(view)} bytes is shorter than the header")
-    head_len = int.from_bytes(view[:4], "little")
-    if head_len > len(view) - 4:
-        raise CodecError("msgpack", f"header length {head_len} exceeds payload {len(view)}")
+    # msgpack reads a small `bytes` header about twice as fast as a memoryview of it
+    head = data[4 : 4 + head_len] if type(data) is bytes else view[4 : 4 + head_len]
     try:
         obj = msgpack.unpackb(
-            view[4 : 4 + head_len],
-            raw=False,
-            ext_hook=_array_hook(view[4 + head_len :]),
-            strict_map_key=True,
+            head, raw=False, ext_hook=_array_hook(view[4 + head_len :]), strict_map_key=True
         )
     except CodecError:
         raise
@@ -192,7 +233,7 @@ def decode(
         raise CodecError("schema", f"got {name}, expected {expected.schema_name}")
     _check_version(obj, cls)
     try:
-        return cls.model_validate(obj)
+        return cls.__pydantic_validator__.validate_python(obj)  # model_validate, one call less
     except ValidationError as e:
         first = e.errors()[0]
         where = ".".join(str(p) for p in first.get("loc", ())) or name

@@ -7,10 +7,11 @@ the edge, before any logic sees it.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, ClassVar, Literal
+import math
+from typing import Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, InstanceOf, model_validator
 
 from shared import clock
 
@@ -25,22 +26,13 @@ Vec2 = tuple[float, float]
 Pose = tuple[float, float, float]  # x, y, yaw (world, metres / radians)
 
 
-def _as_array(value: Any) -> np.ndarray:
-    if not isinstance(value, np.ndarray):
-        raise ValueError(f"expected a numpy array, got {type(value).__name__}")
-    return value
+# checked by pydantic-core itself (an isinstance in Rust, no Python call per field)
+Array = InstanceOf[np.ndarray]
 
 
-Array = Annotated[Any, BeforeValidator(_as_array)]
-
-
-# `dtype.name` costs ~1.7 us a call and every decoded array is checked: look the common
-# dtypes up by the dtype object instead (~0.05 us)
-_NAMES = {
-    np.dtype(n): n
-    for n in ("bool", "uint8", "int8", "uint16", "int16", "int32", "uint32", "int64", "uint64")
-    + ("float16", "float32", "float64")
-}
+# `dtype.name` costs ~1.7 us a call and every decoded array is checked: the dtypes a field
+# allows are looked up as dtype objects (~0.05 us), the name only for the rest
+_ALLOWED: dict[str | tuple[str, ...], frozenset[np.dtype]] = {}
 
 
 def check_array(
@@ -49,10 +41,12 @@ def check_array(
     """Raise ValueError naming the field when `a` has the wrong dtype, rank or shape."""
     if a is None:
         return
+    allowed = _ALLOWED.get(dtype)
     dtypes = (dtype,) if isinstance(dtype, str) else dtype
-    kind = _NAMES.get(a.dtype) or a.dtype.name
-    if kind not in dtypes:
-        raise ValueError(f"{name}: dtype {kind}, expected {' or '.join(dtypes)}")
+    if allowed is None:
+        allowed = _ALLOWED.setdefault(dtype, frozenset(np.dtype(d) for d in dtypes))
+    if a.dtype not in allowed and a.dtype.name not in dtypes:
+        raise ValueError(f"{name}: dtype {a.dtype.name}, expected {' or '.join(dtypes)}")
     if a.ndim != ndim:
         raise ValueError(f"{name}: shape {a.shape} has {a.ndim} dims, expected {ndim}")
     if shape is not None:
@@ -185,7 +179,7 @@ class Waypoints(Message):
         check_array("waypoints", self.waypoints, "float32", 2, (None, 4))
         if self.waypoints.shape[0] < 1:
             raise ValueError("waypoints: empty, expected at least one row")
-        if not np.all(np.isfinite(self.waypoints)):
+        if not np.isfinite(self.waypoints).all():  # np.all(...) costs ~1.3 us more
             raise ValueError("waypoints: contains NaN or inf")
         return self
 
@@ -203,7 +197,7 @@ class VelocityCommand(Message):
     @model_validator(mode="after")
     def _shapes(self) -> VelocityCommand:
         check_array("bev", self.bev, "uint8", 2)
-        if not (np.isfinite(self.v) and np.isfinite(self.w)):
+        if not (math.isfinite(self.v) and math.isfinite(self.w)):
             raise ValueError(f"v={self.v}, w={self.w}: must be finite")
         return self
 

@@ -194,17 +194,29 @@ class Event:
 
 class Inbox:
     """Thread-safe inbox. 'latest' keys keep only the newest payload (a ring of one, so a
-    slow service never works through a backlog of old frames); 'fifo' keys queue (bounded)."""
+    slow service never works through a backlog of old frames); 'fifo' keys queue (bounded).
+
+    Built from two C-level locks, not a `threading.Condition` (whose wait and notify run in
+    Python and allocate a lock per wait): `_lock` guards the contents, and `_bell`, held
+    while nothing is pending, is released by the first arrival to wake the taker."""
 
     def __init__(self, fifo_limit: int = 256) -> None:
-        self._cond = threading.Condition()
+        self._lock = threading.Lock()
+        self._bell = threading.Lock()
+        self._bell.acquire()
+        self._rung = False  # the bell is released and not yet answered (under _lock)
         self._latest: dict[str, bytes] = {}
         self._fifo: deque[Event] = deque()
         self._fifo_limit = fifo_limit
         self.dropped = 0
 
+    def _ring(self) -> None:  # under _lock
+        if not self._rung:
+            self._rung = True
+            self._bell.release()
+
     def put(self, key: str, payload: bytes, policy: str) -> None:
-        with self._cond:
+        with self._lock:
             if policy == "latest":
                 if key in self._latest:
                     self.dropped += 1  # superseded before it was processed
@@ -214,25 +226,30 @@ class Inbox:
                     self._fifo.popleft()
                     self.dropped += 1
                 self._fifo.append(Event("input", key, payload))
-            self._cond.notify()
+            self._ring()
 
     def put_event(self, event: Event) -> None:
-        with self._cond:
+        with self._lock:
             self._fifo.append(event)
-            self._cond.notify()
+            self._ring()
 
     def wake(self) -> None:
-        with self._cond:
-            self._cond.notify_all()
+        with self._lock:
+            self._ring()
 
     def take(self, timeout: float) -> list[Event]:
-        with self._cond:
-            if not self._fifo and not self._latest:
-                self._cond.wait(timeout)
+        """Everything pending, waiting up to `timeout` s for something (or a wake)."""
+        if not self._rung and timeout > 0:
+            self._bell.acquire(True, timeout)  # holding it again once it returns True
+        with self._lock:
+            if self._rung:
+                self._rung = False
+                self._bell.acquire(False)  # re-hold it if the wait above did not
             events = list(self._fifo)
             self._fifo.clear()
-            events += [Event("input", k, p) for k, p in self._latest.items()]
-            self._latest.clear()
+            if self._latest:
+                events += [Event("input", k, p) for k, p in self._latest.items()]
+                self._latest.clear()
             return events
 
 
@@ -362,7 +379,7 @@ def run_services(
     try:
         for key in local.readers:
             pol = local.policy(key)
-            handles.append(bus.subscribe(key, lambda k, p, pol=pol: inbox.put(k, p, pol)))
+            handles.append(bus.listen(key, lambda p, k=key, pol=pol: inbox.put(k, p, pol)))
         watched = sorted({w for c in cores.values() for w in c.logic.watch})
         for service in watched:
             handles.append(

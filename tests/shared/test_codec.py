@@ -269,3 +269,30 @@ def test_a_breaking_change_names_both_versions():
     assert e.value.kind == "version"
     assert "IntentSelect 2.0" in str(e.value) and "IntentSelect 1.0" in str(e.value)
     assert "upgrade the older reader" in str(e.value)
+
+
+def test_a_cached_array_record_is_still_checked_against_each_payload():
+    """Array records are parsed once and cached by content; the check that the array lies
+    inside the payload's buffer section must still run for every payload."""
+    wp = codec.encode(samples()[7])
+    assert codec.decode(wp).waypoints.shape == (10, 4)  # the record is cached now
+    assert _kind(wp[:-8]) == "array"
+    assert _kind(wp[:-160]) == "array"
+
+
+def test_the_record_caches_stay_bounded():
+    codec._PARSED.clear()
+    codec._PACKED.clear()
+    for n in range(codec._CACHE_MAX + 50):
+        msg = m.Waypoints(waypoints=np.zeros((n + 1, 4), np.float32))
+        assert codec.decode(codec.encode(msg)).waypoints.shape == (n + 1, 4)
+    assert 0 < len(codec._PARSED) <= codec._CACHE_MAX
+    assert 0 < len(codec._PACKED) <= codec._CACHE_MAX
+
+
+@pytest.mark.parametrize("version", [[1, True], [True, 0], [1.0, 0], [1, 0, 0], "1.0"])
+def test_a_version_that_only_compares_equal_is_refused(version):
+    """`[1, True] == [1, 1]` in Python: the fast path for this build's own version must not
+    let a version of the wrong types through."""
+    payload = _with(codec.encode(m.IntentSelect(source="x")), schema_version=version)
+    assert _kind(payload) == "version"

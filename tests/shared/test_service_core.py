@@ -61,3 +61,28 @@ def test_inbox_latest_wins_and_fifo_keeps_order():
     assert [e.payload for e in ev if e.key == "ctl"] == [bytes([i]) for i in range(5)]
     assert [e.payload for e in ev if e.key == "frame"] == [bytes([4])]
     assert box.dropped == 4
+
+
+def test_inbox_wakes_a_waiting_taker_and_then_waits_again():
+    import threading
+
+    box = Inbox()
+    t0 = time.monotonic()
+    assert box.take(0.1) == [] and time.monotonic() - t0 >= 0.09  # nothing: it waited
+    threading.Timer(0.05, lambda: box.put("frame", b"x", "latest")).start()
+    t0 = time.monotonic()
+    ev = box.take(5.0)
+    assert [e.payload for e in ev] == [b"x"] and time.monotonic() - t0 < 2.0
+    # answered: the next take waits for its timeout again instead of returning at once
+    t0 = time.monotonic()
+    assert box.take(0.1) == [] and time.monotonic() - t0 >= 0.09
+    # something that arrived before the take is returned without waiting, and leaves no
+    # stale wake-up behind
+    box.put("ctl", b"a", "fifo")
+    box.put("ctl", b"b", "fifo")
+    assert [e.payload for e in box.take(5.0)] == [b"a", b"b"]
+    t0 = time.monotonic()
+    assert box.take(0.1) == [] and time.monotonic() - t0 >= 0.09
+    threading.Timer(0.05, box.wake).start()
+    t0 = time.monotonic()
+    assert box.take(5.0) == [] and time.monotonic() - t0 < 2.0  # a wake ends the wait
