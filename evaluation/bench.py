@@ -36,6 +36,8 @@ class BenchOptions:
     place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) | "vlad" (VLAD-PR)
     # the refinement's free-path fallback (methods that refine); "off": the paper's alone
     path_fallback: str = "off"
+    # the refinement with nothing free in any direction: "stop" (rows lack it) or "turn"
+    trapped: str = "stop"
     escape: bool = True  # the safety layer's spin escape; rows made without it lack "escape"
     # where the escape heads; rows of the most open direction (the first escape) lack it
     escape_toward: str = ESCAPE_TOWARD
@@ -47,6 +49,8 @@ class BenchOptions:
     def __post_init__(self) -> None:
         if self.path_fallback not in ("off", "stuck", "blocked"):
             raise ValueError(f"path_fallback={self.path_fallback!r}: choose off, stuck or blocked")
+        if self.trapped not in ("stop", "turn"):
+            raise ValueError(f"trapped={self.trapped!r}: choose stop or turn")
         if self.escape_toward not in get_args(EscapeToward):
             raise ValueError(
                 f"escape_toward={self.escape_toward!r}: choose " + ", ".join(get_args(EscapeToward))
@@ -191,6 +195,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
         perception=opts.perception,
         place=opts.place,
         path_fallback=opts.path_fallback,
+        trapped=opts.trapped,
         escape=opts.escape,
         escape_toward=opts.escape_toward,
         escape_memory_s=opts.escape_memory_s,
@@ -262,6 +267,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out |= {"perception": opts.perception, "place": opts.place}
     if method.refine and opts.path_fallback != "off":
         out["path_fallback"] = opts.path_fallback
+    if method.refine and opts.trapped != "stop":
+        out["trapped"] = opts.trapped
     if method.refine and opts.escape:
         out["escape"] = True
         if opts.escape_toward != "open":
@@ -319,6 +326,12 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
         raise SystemExit(
             f"{results} holds {row['method']} rows refined with path fallback {theirs!r}; "
             f"this run uses {opts.path_fallback!r}: use another --out (or --path-fallback {theirs})"
+        )
+    trapped = row.get("trapped", "stop")
+    if refines and trapped != opts.trapped:
+        raise SystemExit(
+            f"{results} holds {row['method']} rows made with trapped={trapped!r}; this run "
+            f"uses {opts.trapped!r}: use another --out (or --trapped {trapped})"
         )
     escaped = bool(row.get("escape", False))
     if refines and escaped != opts.escape:

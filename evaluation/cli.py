@@ -53,6 +53,11 @@ def bench(
         help="the BEV refinement's free-path fallback (IR_SAFETY_PATH_FALLBACK): off (the "
         "paper's refinement alone), blocked (before the side search) or stuck",
     ),
+    trapped: str = typer.Option(
+        "stop",
+        help="the BEV refinement with nothing free in any direction (IR_SAFETY_TRAPPED): stop "
+        "(hold still until the view changes) or turn (on the spot, toward the intent)",
+    ),
     escape: bool = typer.Option(
         True,
         help="the safety layer's spin escape (IR_SAFETY_ESCAPE_TURNS): after a full turn on "
@@ -103,6 +108,7 @@ def bench(
             perception=perception,
             place=place,
             path_fallback=path_fallback,
+            trapped=trapped,
             escape=escape,
             escape_toward=escape_toward,
             escape_memory_s=escape_memory,

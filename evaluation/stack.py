@@ -36,6 +36,7 @@ class StackOptions:
     place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) or "vlad" (VLAD-PR)
     # the refinement's free-path fallback (methods that refine): "off" = the paper's alone
     path_fallback: str = "off"
+    trapped: str = "stop"  # the refinement with nothing free anywhere: stop or turn
     escape: bool = True  # the safety layer's spin escape (methods that refine)
     escape_toward: str = ESCAPE_TOWARD  # where it heads: open | intent | path
     escape_memory_s: float = ESCAPE_MEMORY_S  # the path escape's floor memory (0: none)
@@ -113,6 +114,7 @@ def service_configs(
         "safety": SafetyConfig(
             refine=method.refine,
             path_fallback=opts.path_fallback,
+            trapped=opts.trapped,
             escape_turns=ESCAPE_TURNS if opts.escape else 0.0,
             escape_toward=opts.escape_toward,
             escape_memory_s=opts.escape_memory_s,

@@ -102,12 +102,16 @@ class CameraFrame(Message):
 
 
 class PerceptionObjects(Message):
+    schema_version: ClassVar[tuple[int, int]] = (1, 1)  # 1.1: heading_known
     instances: Array  # (h, w) int32 at costmap size
     instance_ids: list[int]
     matched_nodes: list[list[int]]
     pose: Pose = (0.0, 0.0, 0.0)
     localized_image: int = -1
     localized_images: list[int] = []
+    # False while the robot's heading has not been measured yet this episode (estimated
+    # perception before its first accepted yaw): an intent drawn from `pose` may point anywhere
+    heading_known: bool = True
 
     @model_validator(mode="after")
     def _shapes(self) -> PerceptionObjects:
@@ -121,7 +125,7 @@ class PerceptionObjects(Message):
 
 
 class Guidance(Message):
-    schema_version: ClassVar[tuple[int, int]] = (1, 1)  # 1.1: plan_error
+    schema_version: ClassVar[tuple[int, int]] = (1, 2)  # 1.1: plan_error; 1.2: heading_known
     instances: Array  # (h, w) int32 at costmap size
     instance_ids: list[int]
     distances: list[float]  # per instance; `outlier` when unmatched / unreachable
@@ -136,6 +140,7 @@ class Guidance(Message):
     goal_object: int = -1
     pose: Pose = (0.0, 0.0, 0.0)
     plan_error: str = ""  # non-empty: no plan (no map / goal), what is missing and the fix
+    heading_known: bool = True  # PerceptionObjects.heading_known, carried on
 
     @model_validator(mode="after")
     def _shapes(self) -> Guidance:

@@ -198,10 +198,12 @@ class Inbox:
 
     Built from two C-level locks, not a `threading.Condition` (whose wait and notify run in
     Python and allocate a lock per wait): `_lock` guards the contents, and `_bell`, held
-    while nothing is pending, is released by the first arrival to wake the taker."""
+    while nothing is pending, is released by the first arrival to wake the taker. `_lock` is
+    reentrant and a ring tolerates a bell already released: the SIGINT/SIGTERM handler calls
+    `wake` on the taker's own thread, possibly in the middle of `take`."""
 
     def __init__(self, fifo_limit: int = 256) -> None:
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self._bell = threading.Lock()
         self._bell.acquire()
         self._rung = False  # the bell is released and not yet answered (under _lock)
@@ -213,7 +215,10 @@ class Inbox:
     def _ring(self) -> None:  # under _lock
         if not self._rung:
             self._rung = True
-            self._bell.release()
+            try:
+                self._bell.release()
+            except RuntimeError:  # released already: a handler ran inside take (see above)
+                pass
 
     def put(self, key: str, payload: bytes, policy: str) -> None:
         with self._lock:

@@ -20,6 +20,9 @@ from shared.service import Logic, Reject
 
 log = logging.getLogger("intentreact.controller")
 
+# x, y, cos, sin in the robot frame: square to the left, so the safety layer turns on the spot
+SEARCH_WAYPOINT = np.array([0.0, 0.5, 0.0, 1.0], np.float32)
+
 
 class ControllerLogic(Logic):
     outputs = {keys.WAYPOINTS: Waypoints}
@@ -39,6 +42,7 @@ class ControllerLogic(Logic):
             selected=cfg.default_source, hold_planner=cfg.hold_planner_intent
         )
         self.holds = 0  # guidance without a plan answered with a hold
+        self.searches = 0  # guidance whose heading was not measured yet: turned on the spot
         self.frame: CameraFrame | None = None
         self.inputs: dict[str, tuple[type[Message], str]] = {
             keys.GUIDANCE: (Guidance, "latest"),
@@ -97,6 +101,19 @@ class ControllerLogic(Logic):
                 pose=g.pose,
                 hold=g.plan_error,
             )
+        if self.method.uses_intent and not g.heading_known:
+            # The heading is not measured yet, so the intent may point anywhere: turn on the
+            # spot (a waypoint square to the left) until perception measures it.
+            self.searches += 1
+            return Waypoints(
+                **g.header(),
+                waypoints=np.tile(SEARCH_WAYPOINT, (N_WAYPOINTS, 1)),
+                intent=intent,
+                intent_source=source,
+                fallback=fallback,
+                method=self.method.name,
+                pose=g.pose,
+            )
         wp = np.asarray(self.method.waypoints(g, intent, self.frame), np.float32)
         return Waypoints(
             **g.header(),
@@ -115,6 +132,7 @@ class ControllerLogic(Logic):
             "fallbacks": self.selector.fallbacks,
             "intent_used": dict(self.selector.used),
             "holds": self.holds,
+            "heading_searches": self.searches,
         }
         if isinstance(self.method, NetworkMethod):
             extra["costmap_ms_p50"] = (

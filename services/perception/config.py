@@ -38,3 +38,8 @@ class PerceptionConfig(ServiceConfig):
     # validation scenes 900-903 (bench/perception_frames.py) 2 matched 4.05 masks per frame
     # at precision 0.83, 3 matched 3.33 at 0.80
     min_score: int = Field(2, ge=1)
+    # estimated mode: until the first accepted yaw of an episode (at most this long) the objects
+    # say heading_known=False, and a controller that steers by the intent turns on the spot to
+    # find a view it can measure the yaw from; 0: never (the intent then starts from the
+    # localised image's yaw, 130-180 deg off at a Reverse start)
+    heading_search_s: float = Field(0.0, ge=0)

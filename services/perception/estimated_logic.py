@@ -60,6 +60,8 @@ class EstimatedPerceptionLogic(MapLogic):
         self.subgoal = -1
         self._w = 0.0  # the latest commanded turn rate, rad/s
         self._last: tuple[str, float] | None = None  # (episode, stamp) of the previous frame
+        self._started = 0.0  # the episode's first frame stamp
+        self._measured = False  # a yaw was accepted this episode
         self.stage_ms: dict[str, float] = {}
         if cfg.map_path:
             self.use_map(cfg.map_path)
@@ -125,6 +127,7 @@ class EstimatedPerceptionLogic(MapLogic):
         turned = 0.0
         if self._last is None or self._last[0] != frame.episode_id or frame.stamp < self._last[1]:
             self.pipeline.reset()  # a new episode (or time went back): nothing to carry
+            self._started, self._measured = frame.stamp, False
         else:
             turned = self._w * min(frame.stamp - self._last[1], 1.0)
         self._last = (frame.episode_id, frame.stamp)
@@ -138,6 +141,8 @@ class EstimatedPerceptionLogic(MapLogic):
             turned=turned,
         )
         self.stage_ms = est.ms
+        self._measured |= est.yaw_from != "fallback"
+        searching = frame.stamp - self._started < self.cfg.heading_search_s
         return _message(
             frame,
             est.labels,
@@ -145,6 +150,7 @@ class EstimatedPerceptionLogic(MapLogic):
             pose=est.pose,
             localized_image=est.localized,
             localized_images=[est.localized] if est.localized >= 0 else [],
+            heading_known=self._measured or not searching,
         )
 
     def stats_extra(self) -> dict:

@@ -173,6 +173,7 @@ class PlannerLogic(Logic):
             remaining=g.remaining,
             goal_object=self.goal_object,
             pose=obj.pose,
+            heading_known=obj.heading_known,
         )
         out: list[tuple[str, Message]] = [(keys.GUIDANCE, guidance)]
         ttl = self.cfg.intent_ttl_s

@@ -51,6 +51,9 @@ class SafetyConfig(ServiceConfig):
     # validation episodes, but it crept into contact in 9 of 972 evaluation episodes, which
     # the paper's refinement never did); "off", the default: the paper's refinement alone
     path_fallback: Literal["off", "stuck", "blocked"] = "off"
+    # nothing free in any direction: "stop" holds still until the view changes (the paper's
+    # refinement); "turn" turns on the spot toward the intent instead
+    trapped: Literal["stop", "turn"] = "stop"
     path_reach: float = Field(3.0, gt=0)  # its target: this far along the waypoint's direction
     path_toward: Literal["waypoint", "intent"] = "waypoint"  # or along the intent, where valid
     # the spin escape: after `escape_turns` full turns on the spot without `escape_m` of

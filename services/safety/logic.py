@@ -79,6 +79,7 @@ class SafetyLogic(Logic):
             search_deg=cfg.search_deg,
             search_step_deg=cfg.search_step_deg,
             path_fallback=cfg.path_fallback,
+            trapped=cfg.trapped,
             path=PathParams(reach=cfg.path_reach),
         )
         self.limits = Limits(

@@ -38,6 +38,10 @@ class RefineParams:
     turn_probe: float = 1.0  # how far to look when choosing the most open direction
     drive_deg: float = 30.0  # open directions this near straight ahead are driven, not turned to
     path_fallback: Literal["off", "stuck", "blocked"] = "off"
+    # nothing free within turn_probe in any direction: hold still ("stop") or turn on the spot
+    # toward the aim ("turn"; a round base turns within its own footprint, and the turn
+    # shows the camera what lies beside it)
+    trapped: Literal["stop", "turn"] = "stop"
     path: PathParams = field(default_factory=PathParams)
     lookahead: float = 1.0  # on a path: steer at the farthest point this far along it, in sight
 
@@ -51,7 +55,8 @@ class Refinement:
     refined: bool
     stopped: bool
     turn_in_place: bool
-    # free | rotate | pulled_back | slid | path | detour | turn_in_place | no_free_space
+    # free | rotate | pulled_back | slid | path | detour | turn_in_place | trapped_turn |
+    # no_free_space
     reason: str
 
 
@@ -130,6 +135,12 @@ def refine_waypoint(
     around = np.arctan2(np.sin(around), np.cos(around))
     open_d = free_distance(bev, around, p.turn_probe)
     if open_d.max() <= 0.0:
+        if p.trapped == "turn":
+            # toward the aim; an aim within one turn step of straight ahead would not turn
+            side = (
+                aim if abs(aim) > math.radians(p.turn_step_deg) else math.copysign(math.pi / 2, aim)
+            )
+            return Refinement(_point(side, p.min_distance), True, False, True, "trapped_turn")
         return Refinement((0.0, 0.0), True, True, False, "no_free_space")
     change = np.abs(np.arctan2(np.sin(around - theta), np.cos(around - theta)))
     # Turn toward the open direction closest to the intent, so the robot keeps turning the

@@ -164,3 +164,19 @@ def test_tango_subscribes_frames():
 def test_missing_weights_name_the_file(tmp_path):
     with pytest.raises(FileNotFoundError, match="nope.pt"):
         ControllerLogic(ControllerConfig(weights=tmp_path / "nope.pt"))
+
+
+def test_an_unmeasured_heading_turns_an_intent_method_on_the_spot(logic):
+    from services.controller.logic import SEARCH_WAYPOINT
+
+    g = guidance(1, T0)
+    g.heading_known = False
+    wp = run(logic, g)
+    assert (wp.waypoints == SEARCH_WAYPOINT).all() and wp.waypoints[-1, 0] == 0.0
+    assert logic.stats_extra()["heading_searches"] == 1
+    g.heading_known = True
+    assert not (run(logic, g).waypoints == SEARCH_WAYPOINT).all()
+    # a method that steers without the intent does not need the heading
+    plain = ControllerLogic(ControllerConfig(method="robohop"))
+    g.heading_known = False
+    assert not (run(plain, g).waypoints == SEARCH_WAYPOINT).all()

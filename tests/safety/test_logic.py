@@ -272,3 +272,13 @@ def test_the_path_escape_plans_over_the_floor_it_saw_before(memory_s: float) -> 
         assert escape[0].refined_waypoint[1] > 0.3 and escape[0].w > 0.0  # round to the left
         assert all(c.v == 0.0 for c in cmds)  # the wall is still ahead: it turns, never drives
     assert (logic.stats_extra()["floor_points"] > 0) == (memory_s > 0)
+
+
+def test_the_controllers_heading_search_waypoint_turns_on_the_spot() -> None:
+    from services.controller.logic import SEARCH_WAYPOINT
+
+    logic = SafetyLogic(SafetyConfig(smoothing=1.0))
+    logic.handle(keys.FRAME, camera([], 1, 0.0), 0.0)
+    wp = Waypoints(seq=1, stamp=0.0, waypoints=np.tile(SEARCH_WAYPOINT, (10, 1)))
+    cmd = only_cmd(logic.handle(keys.WAYPOINTS, wp, 0.01))
+    assert cmd.v == 0.0 and cmd.w > 0.5 and not cmd.stopped  # left, without translating

@@ -89,6 +89,21 @@ def test_no_open_direction_stops() -> None:
     assert res.stopped and res.reason == "no_free_space"
 
 
+@pytest.mark.parametrize(
+    ("waypoint", "toward", "turn_to"),
+    [((1.0, 0.0), None, math.pi / 2), ((0.5, -0.5), None, -math.pi / 4), ((1.0, 0.0), -2.0, -2.0)],
+)
+def test_trapped_turn_turns_on_the_spot_toward_the_aim(waypoint, toward, turn_to) -> None:
+    """With nothing free anywhere, trapped="turn" turns on the spot (it never translates):
+    toward the intent when given, else the waypoint's side, left when that is dead ahead."""
+    bev = bev_of([])
+    bev.blocked[:] = True
+    bev.core[:] = True
+    res = refine_waypoint(bev, waypoint, RefineParams(trapped="turn"), toward=toward)
+    assert not res.stopped and res.turn_in_place and res.reason == "trapped_turn"
+    assert math.atan2(res.waypoint[1], res.waypoint[0]) == pytest.approx(turn_to)
+
+
 def test_robot_inside_margin_may_leave_away_from_the_wall_but_not_toward_it() -> None:
     bev = bev_of([Box(0.24, 0.8, -5.0, 5.0)])  # 0.24 m > radius: in the margin, no contact
     r, c, _ = bev.spec.to_cell(np.array([0.0]), np.array([0.0]))

@@ -236,11 +236,11 @@ def test_a_newer_reader_defaults_what_an_older_minor_lacks():
     g = m.Guidance(
         instances=np.zeros((60, 80), np.int32), instance_ids=[], distances=[], outlier=1.0
     )
-    assert m.Guidance.schema_version == (1, 1)
-    # written by a 1.0 build, before plan_error existed
-    older = _with(codec.encode(g), drop=("plan_error",), schema_version=[1, 0])
+    assert m.Guidance.schema_version == (1, 2)
+    # written by a 1.0 build, before plan_error and heading_known existed
+    older = _with(codec.encode(g), drop=("plan_error", "heading_known"), schema_version=[1, 0])
     out = codec.decode(older)
-    assert isinstance(out, m.Guidance) and out.plan_error == ""
+    assert isinstance(out, m.Guidance) and out.plan_error == "" and out.heading_known
     assert out.instances.shape == (60, 80)
 
 

@@ -86,3 +86,31 @@ def test_inbox_wakes_a_waiting_taker_and_then_waits_again():
     threading.Timer(0.05, box.wake).start()
     t0 = time.monotonic()
     assert box.take(5.0) == [] and time.monotonic() - t0 < 2.0  # a wake ends the wait
+
+
+def test_a_wake_from_a_signal_handler_inside_take_neither_hangs_nor_raises():
+    """A SIGINT handler runs on the taker's thread, between any two of take's steps: inside
+    its critical section (the lock is already held), or after it cleared the ring but before
+    it re-held the bell. Neither may deadlock, raise, or lose the wake."""
+    import threading
+
+    box = Inbox()
+    done = threading.Event()
+
+    def inside_critical_section():
+        with box._lock:  # as take holds it
+            box.wake()
+        done.set()
+
+    t = threading.Thread(target=inside_critical_section, daemon=True)
+    t.start()
+    t.join(2.0)
+    assert done.is_set(), "wake() deadlocked on the inbox's own lock"
+    box.take(0.0)
+
+    box.put("frame", b"x", "latest")
+    box._rung = False  # take's next step would re-hold the bell ...
+    box.wake()  # ... but the handler runs first: must not raise
+    box._bell.acquire(False)
+    t0 = time.monotonic()
+    assert [e.payload for e in box.take(5.0)] == [b"x"] and time.monotonic() - t0 < 1.0

@@ -201,3 +201,37 @@ def test_the_logic_turns_the_yaw_by_the_commanded_rate_within_an_episode(world):
     black.episode_id = "another"
     logic.handle(keys.FRAME, black, 0.6)
     assert logic.stats_extra()["yaw_from"].get("fallback", 0) == 1  # nothing carried over
+
+
+def test_the_heading_is_unknown_until_a_yaw_is_measured_or_the_search_ends(world):
+    """With a heading search, frames whose yaw is only the map image's (no keypoints to
+    measure it from) say heading_known=False until heading_search_s has passed; a measured
+    yaw makes it known for the rest of the episode; without a search it is always known."""
+    obs = world["frames"][0][1]
+    black = np.zeros_like(obs.rgb)
+
+    def frame(rgb, seq, episode="e1"):
+        return CameraFrame(
+            seq=seq,
+            stamp=0.5 * seq,
+            rgb=rgb,
+            depth=obs.depth,
+            intrinsics=obs.intrinsics,
+            episode_id=episode,
+        )
+
+    cfg = dict(mode="estimated", map_path=str(world["path"]), max_age_s=0)
+    logic = EstimatedPerceptionLogic(PerceptionConfig(**cfg, heading_search_s=2.0))
+    known = [logic.handle(keys.FRAME, frame(black, i), 0.0)[0][1].heading_known for i in range(6)]
+    assert known == [False, False, False, False, True, True]  # stamps 0 .. 2.5 s
+    off = EstimatedPerceptionLogic(PerceptionConfig(**cfg))
+    assert off.handle(keys.FRAME, frame(black, 0), 0.0)[0][1].heading_known
+    for _pose, seen in world["frames"]:  # a frame whose yaw the essential matrix measures
+        logic.handle(keys.FRAME, frame(seen.rgb, 0, "e2"), 0.0)
+        if logic._measured:
+            break
+    assert logic._measured
+    out = logic.handle(keys.FRAME, frame(black, 1, "e2"), 0.0)[0][1]
+    assert out.heading_known  # measured once this episode: known from then on
+    out = logic.handle(keys.FRAME, frame(black, 0, "e3"), 0.0)[0][1]
+    assert not out.heading_known  # a new episode searches again
