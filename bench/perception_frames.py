@@ -10,7 +10,12 @@ node's majority GT ids agree; structure is not scored), frames with at least one
 the yaw: essential-matrix acceptance, error p50 / p90, fallback rate.
 
     .venv/bin/python bench/perception_frames.py [--seeds 900-905] [--place vlad|gt]
-        [--associate-window 1] [--min-score 3] [--no-mutual]
+        [--associate-window 1] [--min-score 3] [--no-mutual] [--reversed]
+        [--association features|depth|truth]
+
+`--reversed` turns every frame round (a robot going back along the route, as on Reverse);
+`--association` builds the map with that mask association (truth: the teach images' true ids,
+a bound).
 
 Tune on validation scenes (< 100000); report on evaluation scenes.
 """
@@ -43,6 +48,7 @@ from services.sim.traversal import (  # noqa: E402
     render_traversal,
 )
 from shared.conventions import parse_seeds  # noqa: E402
+from shared.geometry import wrap_angle  # noqa: E402
 
 
 def main() -> None:
@@ -53,6 +59,8 @@ def main() -> None:
     ap.add_argument("--min-score", type=int, default=PerceptionConfig().min_score)
     ap.add_argument("--no-mutual", action="store_true")
     ap.add_argument("--every", type=int, default=1, help="every n-th route pose")
+    ap.add_argument("--reversed", action="store_true", help="frames facing back along the route")
+    ap.add_argument("--association", choices=("features", "depth", "truth"), default="features")
     a = ap.parse_args()
     cv2.setNumThreads(1)
     cfg = PerceptionConfig()
@@ -69,8 +77,11 @@ def main() -> None:
             )
             rng = np.random.default_rng([seed, 11])
             poses = offset_poses(frame_poses(ep.teach_route)[:: a.every], rng)
+            if a.reversed:
+                poses = np.column_stack([poses[:, :2], wrap_angle(poses[:, 2] + math.pi)])
             frames = [(p, sim.render(pose=p, camera_height=0.4)) for p in poses]
-        topo, _ = build_estimated_map(trav, seg)
+        kw = {"structure_ids": tuple(structure)} if a.association == "truth" else {}
+        topo, _ = build_estimated_map(trav, seg, association=a.association, **kw)
         pipe = EstimatedPerception(
             topo,
             image_features(trav.rgb),
@@ -105,7 +116,8 @@ def main() -> None:
     print(
         f"scenes {seeds[0]}..{seeds[-1]} ({len(seeds)}), {len(near)} robot frames, place "
         f"{a.place}, associate window {a.associate_window}, min score {a.min_score}, "
-        f"mutual {not a.no_mutual}"
+        f"mutual {not a.no_mutual}, map association {a.association}"
+        + (", frames reversed" if a.reversed else "")
     )
     print("stage      |  p50 ms |  p90 ms")
     for k, v in ms.items():

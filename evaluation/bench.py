@@ -34,6 +34,9 @@ class BenchOptions:
     localize: str | None = None  # GT localiser; None: "pose" on version 1, "position" after
     perception: str = "gt"  # "estimated": frames without truth, maps by the segmenter
     place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) | "vlad" (VLAD-PR)
+    # estimated maps' mask association: "features" (RootSIFT; rows lack it) | "depth" |
+    # "truth" (the teach images' true ids: a bound, like GT-PR)
+    association: str = "features"
     # the refinement's free-path fallback (methods that refine); "off": the paper's alone
     path_fallback: str = "off"
     # the refinement with nothing free in any direction: "stop" (rows lack it) or "turn"
@@ -59,6 +62,8 @@ class BenchOptions:
             raise ValueError(f"perception={self.perception!r}: choose gt or estimated")
         if self.place not in ("gt", "vlad"):
             raise ValueError(f"place={self.place!r}: choose gt or vlad")
+        if self.association not in ("features", "depth", "truth"):
+            raise ValueError(f"association={self.association!r}: choose features, depth or truth")
         if self.perception == "estimated" and (self.distributed or self.scene_version < 2):
             raise ValueError(
                 "estimated perception runs in-process on version-2 (textured) scenes only"
@@ -183,7 +188,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
     if opts.perception == "estimated":
         from evaluation.estimated_map import estimated_map_for
 
-        map_path, goal = estimated_map_for(base, sim, cache, w.segmenter())
+        map_path, goal = estimated_map_for(base, sim, cache, w.segmenter(), opts.association)
     else:
         map_path = map_for(base, sim, cache)
     weights = opts.weights(method)
@@ -265,6 +270,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out |= {"scene_version": opts.scene_version, "localize": opts.localizer}
     if opts.perception != "gt":
         out |= {"perception": opts.perception, "place": opts.place}
+        if opts.association != "features":
+            out["association"] = opts.association
     if method.refine and opts.path_fallback != "off":
         out["path_fallback"] = opts.path_fallback
     if method.refine and opts.trapped != "stop":
@@ -300,14 +307,21 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 row.get("localize", "pose"),
                 row.get("perception", "gt"),
                 row.get("place", "gt"),
+                row.get("association", "features"),
             )
-            ours = (opts.scene_version, opts.localizer, opts.perception, opts.place)
+            ours = (
+                opts.scene_version,
+                opts.localizer,
+                opts.perception,
+                opts.place,
+                opts.association if opts.perception != "gt" else "features",
+            )
             if theirs != ours:
                 raise SystemExit(
                     f"{results} holds rows of scene version {theirs[0]} / localiser "
-                    f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}); this run is "
-                    f"version {ours[0]} / {ours[1]} / {ours[2]} (place {ours[3]}): use "
-                    "another --out"
+                    f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}, association "
+                    f"{theirs[4]}); this run is version {ours[0]} / {ours[1]} / {ours[2]} "
+                    f"(place {ours[3]}, association {ours[4]}): use another --out"
                 )
             _same_refinement(results, row, opts)
     return keys

@@ -48,6 +48,12 @@ def bench(
     place: str = typer.Option(
         "gt", help="estimated perception's localiser: gt (GT-PR, by true position) or vlad"
     ),
+    association: str = typer.Option(
+        "features",
+        help="estimated maps' mask association: features (RootSIFT matches in both masks), "
+        "depth (masks carried by the teach run's depth and poses) or truth (the teach images' "
+        "true ids: a bound, like GT-PR)",
+    ),
     path_fallback: str = typer.Option(
         "off",
         help="the BEV refinement's free-path fallback (IR_SAFETY_PATH_FALLBACK): off (the "
@@ -95,9 +101,8 @@ def bench(
     todo = jobs(exps, seed_list, meth, episodes)
     if not todo:
         raise typer.BadParameter(f"no episodes: methods {meth} are in none of {exps}")
-    results = run_bench(
-        todo,
-        BenchOptions(
+    try:
+        opts = BenchOptions(
             out_dir=out,
             workers=workers,
             max_steps=max_steps,
@@ -107,14 +112,17 @@ def bench(
             localize=localize or None,
             perception=perception,
             place=place,
+            association=association,
             path_fallback=path_fallback,
             trapped=trapped,
             escape=escape,
             escape_toward=escape_toward,
             escape_memory_s=escape_memory,
             weights_dir=weights_dir,
-        ),
-    )
+        )
+    except ValueError as e:
+        raise typer.BadParameter(str(e)) from e
+    results = run_bench(todo, opts)
     from evaluation import report
 
     rows = report.load_rows(results)
@@ -172,6 +180,11 @@ def map_build(
     model: Path = typer.Option(
         Path("weights/seg/segmenter.onnx"), help="segmenter (--perception estimated)"
     ),
+    association: str = typer.Option(
+        "features",
+        help="--perception estimated: features (RootSIFT matches in both masks) or depth (masks "
+        "carried between images by the teach run's depth and poses)",
+    ),
 ) -> None:
     """Build the object topological map of a teach run."""
     import time
@@ -183,6 +196,10 @@ def map_build(
 
     if perception not in ("gt", "estimated"):
         raise typer.BadParameter(f"--perception {perception!r}: gt or estimated")
+    if association not in ("features", "depth"):
+        raise typer.BadParameter(
+            f"--association {association!r}: features or depth", param_hint="--association"
+        )
     try:
         tr = load_traversal(traversal)
         t0 = time.perf_counter()
@@ -196,7 +213,9 @@ def map_build(
                 segmenter = Segmenter(model)
             except FileNotFoundError as e:
                 raise SystemExit(str(e)) from e
-            topo, _assoc = build_estimated_map(tr, segmenter, source=str(traversal))
+            topo, _assoc = build_estimated_map(
+                tr, segmenter, source=str(traversal), association=association
+            )
         dt = time.perf_counter() - t0
     except (TraversalError, MapError) as e:
         raise SystemExit(str(e)) from e
@@ -208,7 +227,7 @@ def map_build(
         typer.echo(f"wrote {save_map_features(feats, output)} (the images' features)")
     zero = int((topo.edge_weight == 0).sum())
     typer.echo(
-        f"map {output} ({perception}): {topo.num_nodes} nodes, {topo.edge_src.size - zero} "
+        f"map {output} ({perception}{', ' + association if perception == 'estimated' else ''}): {topo.num_nodes} nodes, {topo.edge_src.size - zero} "
         f"intra-image + {zero} same-object edges, {topo.num_images} images, "
         f"built in {dt * 1e3:.0f} ms ({dt * 1e3 / max(topo.num_images, 1):.2f} ms/frame)"
     )

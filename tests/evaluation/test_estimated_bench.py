@@ -21,18 +21,29 @@ def worker():
     return _Worker(scene_version=2)
 
 
-@pytest.mark.parametrize("place", ["gt", "vlad"])
-def test_estimated_episodes_drive_on_estimated_maps(worker, tmp_path, monkeypatch, place):
+@pytest.mark.parametrize(
+    ("place", "association"), [("gt", "features"), ("vlad", "features"), ("gt", "depth")]
+)
+def test_estimated_episodes_drive_on_estimated_maps(
+    worker, tmp_path, monkeypatch, place, association
+):
     monkeypatch.setattr("evaluation.bench._W", worker)
     opts = BenchOptions(
-        out_dir=tmp_path, scene_version=2, max_steps=40, perception="estimated", place=place
+        out_dir=tmp_path,
+        scene_version=2,
+        max_steps=40,
+        perception="estimated",
+        place=place,
+        association=association,
     )
     row = run_job(Job("main", "intentreact", SEED, "imitate"), opts)
     assert "error" not in row, row
     assert row["perception"] == "estimated" and row["place"] == place
+    assert row.get("association", "features") == association
     assert row["steps"] == 40 or row["success"], row
     assert row["travelled"] > 0.5, row  # it drove
-    (map_path,) = (tmp_path / "maps").glob("est-v2-*.irmap")
+    kind = "" if association == "features" else f"{association}-"
+    (map_path,) = (tmp_path / "maps").glob(f"est-{kind}v2-*.irmap")
     assert features_path(map_path).is_file()
     goal = int(map_path.with_name(map_path.name + ".goal").read_text())
     assert goal > 0
@@ -54,6 +65,18 @@ def test_rows_of_another_perception_are_not_resumed(tmp_path):
         done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2))
     with pytest.raises(SystemExit, match="place vlad"):
         done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2, perception="estimated"))
+
+
+def test_rows_of_another_map_association_are_not_resumed(tmp_path):
+    results = tmp_path / "results.jsonl"
+    row = {"key": "k", "scene_version": 2, "localize": "position", "perception": "estimated"}
+    results.write_text(json.dumps({**row, "place": "gt", "association": "depth"}) + "\n")
+    est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated"}
+    assert done_keys(results, BenchOptions(**est, association="depth")) == {"k"}
+    with pytest.raises(SystemExit, match="association depth"):
+        done_keys(results, BenchOptions(**est))
+    with pytest.raises(ValueError, match="association='sift'"):
+        BenchOptions(**est, association="sift")
 
 
 def test_estimated_perception_is_refused_where_it_cannot_run(tmp_path):

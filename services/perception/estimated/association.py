@@ -4,6 +4,10 @@ precision / recall against ground-truth instance ids.
 As in ObjectReact's matcher: the score of a mask pair (a in image A, b in image B) is the
 number of verified matches whose keypoint in A lies in a and whose keypoint in B lies in b;
 each mask of A is associated to its best-scoring mask of B when that score reaches a minimum.
+
+Between teach images, whose depth and poses the teach run records, a mask's pixels can also
+be carried into the other image directly (`associate_by_depth`): every mask gets hundreds of
+correspondences instead of the few keypoints that happen to lie on it.
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.perception.estimated.segmentation_metrics import joint_histogram
+
+MIN_DEPTH = 0.05  # metres: nearer depth readings are no reading
 
 
 @dataclass(frozen=True)
@@ -76,6 +82,109 @@ def associate_masks(
     keep = top >= max(min_score, 1)
     if mutual:
         keep &= scores.argmax(axis=0)[best] == np.arange(la.size)
+    return [MaskAssociation(int(la[i]), int(lb[best[i]]), int(top[i])) for i in np.nonzero(keep)[0]]
+
+
+def _camera_points(
+    depth: np.ndarray, pose: Sequence[float], intrinsics, camera_height: float, step: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows, columns (every `step`-th pixel with a usable depth) and their (M, 3) world points,
+    in the builder's camera conventions (z-depth; pose (x, y, yaw); camera at camera_height)."""
+    fx, fy, cx, cy = (float(k) for k in intrinsics)
+    h, w = depth.shape
+    vv, uu = np.mgrid[0:h:step, 0:w:step]
+    d = depth[vv, uu].astype(np.float64)
+    ok = np.isfinite(d) & (d > MIN_DEPTH)
+    v, u, d = vv[ok], uu[ok], d[ok]
+    left = -(u - cx) * d / fx
+    up = camera_height - (v - cy) * d / fy
+    x, y, yaw = (float(p) for p in pose)
+    c, s = np.cos(yaw), np.sin(yaw)
+    return v, u, np.stack([x + d * c - left * s, y + d * s + left * c, up], axis=1)
+
+
+def _seen_at(
+    points: np.ndarray, depth: np.ndarray, pose, intrinsics, camera_height: float, tol: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where (M, 3) world points land in an image taken at `pose`: (visible, rows, columns).
+    Visible: in front, inside the image, and not hidden (the image's own depth there agrees
+    within `tol` of the point's depth, relative, at least `tol` metres)."""
+    fx, fy, cx, cy = (float(k) for k in intrinsics)
+    h, w = depth.shape
+    x, y, yaw = (float(p) for p in pose)
+    c, s = np.cos(yaw), np.sin(yaw)
+    dx, dy = points[:, 0] - x, points[:, 1] - y
+    fwd = c * dx + s * dy
+    left = -s * dx + c * dy
+    ahead = fwd > MIN_DEPTH
+    safe = np.where(ahead, fwd, 1.0)
+    u = np.rint(cx - left * fx / safe)
+    v = np.rint(cy - (points[:, 2] - camera_height) * fy / safe)
+    visible = ahead & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+    ui = np.where(visible, u, 0).astype(np.int64)
+    vi = np.where(visible, v, 0).astype(np.int64)
+    there = depth[vi, ui].astype(np.float64)
+    visible &= np.abs(there - fwd) <= tol * np.maximum(fwd, 1.0)
+    return visible, vi, ui
+
+
+@dataclass(frozen=True)
+class View:
+    """One teach image as the depth association reads it."""
+
+    masks: np.ndarray  # (H, W) int labels, 0 = none
+    depth: np.ndarray  # (H, W) z-depth, metres
+    pose: Sequence[float]  # camera (x, y, yaw) in the world
+
+
+def reprojected_scores(
+    a: View, b: View, intrinsics, camera_height: float, step: int = 2, tol: float = 0.05
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Score matrix of all mask pairs from the teach run's depth and poses: every `step`-th
+    pixel of A's masks is back-projected with A's depth and pose and projected into B; the
+    score of (a, b) is the number of a's points that B sees (not hidden there) inside b.
+    Returns labels_a (P,), labels_b (Q,) (sorted, nonzero), scores (P, Q) int64 and each
+    mask of A's points that B sees at all (P,) int64."""
+    la = np.unique(a.masks)
+    lb = np.unique(b.masks)
+    la, lb = la[la != 0], lb[lb != 0]
+    empty = np.zeros((la.size, lb.size), np.int64)
+    if la.size == 0 or lb.size == 0:
+        return la, lb, empty, np.zeros(la.size, np.int64)
+    v, u, world = _camera_points(a.depth, a.pose, intrinsics, camera_height, step)
+    label_a = a.masks[v, u]
+    inside = label_a != 0
+    label_a, world = label_a[inside], world[inside]
+    visible, vb, ub = _seen_at(world, b.depth, b.pose, intrinsics, camera_height, tol)
+    label_b = b.masks[vb, ub]
+    ia = np.searchsorted(la, label_a)
+    seen = np.bincount(ia[visible], minlength=la.size).astype(np.int64)
+    both = visible & (label_b != 0)
+    ib = np.searchsorted(lb, label_b[both])
+    scores = np.bincount(ia[both] * lb.size + ib, minlength=la.size * lb.size)
+    return la, lb, scores.reshape(la.size, lb.size).astype(np.int64), seen
+
+
+def associate_by_depth(
+    a: View,
+    b: View,
+    intrinsics,
+    camera_height: float,
+    min_points: int = 3,
+    min_share: float = 0.5,
+    step: int = 2,
+    tol: float = 0.05,
+) -> list[MaskAssociation]:
+    """Mutual-best mask pairs of two teach images by reprojection (`reprojected_scores`):
+    a's best mask of B must hold at least `min_points` of a's points and `min_share` of those
+    B sees, and a must be that mask's best of A. Ties go to the smaller label."""
+    la, lb, scores, seen = reprojected_scores(a, b, intrinsics, camera_height, step, tol)
+    if la.size == 0 or lb.size == 0:
+        return []
+    best = scores.argmax(axis=1)
+    top = scores[np.arange(la.size), best]
+    keep = (top >= max(min_points, 1)) & (top >= min_share * seen)
+    keep &= scores.argmax(axis=0)[best] == np.arange(la.size)
     return [MaskAssociation(int(la[i]), int(lb[best[i]]), int(top[i])) for i in np.nonzero(keep)[0]]
 
 

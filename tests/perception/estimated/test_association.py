@@ -7,10 +7,13 @@ import pytest
 
 from services.perception.estimated.association import (
     MaskAssociation,
+    View,
+    associate_by_depth,
     associate_masks,
     association_scores,
     majority_labels,
     pair_scores,
+    reprojected_scores,
 )
 
 # Image A: mask 1 on columns 0-3, mask 2 on columns 4-7, mask 3 on row 5.
@@ -99,3 +102,62 @@ def test_over_segmented_b_keeps_recall_bounded():
         assert (s.num_correct, s.num_true) == (1, 2)
     s = association_scores([], EST_A, GT_A, EST_B, GT_B)
     assert np.isnan(s.precision) and s.recall == 0
+
+
+# Depth association: a wall 5 m ahead along world +x, seen by camera A at the origin and by
+# camera B 0.4 m to its left (world +y), both facing +x at 1.0 m height. Each image labels
+# the wall's left half (world y > 0) and right half by the world y its pixels see.
+INTR = (100.0, 100.0, 31.5, 23.5)
+H, W = 48, 64
+HEIGHT = 1.0
+
+
+def _wall_view(pose, left_label: int, right_label: int, wall_x: float = 5.0):
+    x, y, _yaw = pose
+    depth = np.full((H, W), wall_x - x, np.float32)
+    u = np.arange(W, dtype=np.float64)
+    world_y = y - (u - INTR[2]) * depth[0, 0] / INTR[0]
+    labels = np.where(world_y > 0, left_label, right_label).astype(np.int32)
+    return np.broadcast_to(labels, (H, W)).copy(), depth
+
+
+POSE_A, POSE_B = (0.0, 0.0, 0.0), (0.0, 0.4, 0.0)
+
+
+def _depth_assoc(labels_a, labels_b, depth_a, depth_b, pose_b=POSE_B, **kw):
+    a, b = View(labels_a, depth_a, POSE_A), View(labels_b, depth_b, pose_b)
+    return associate_by_depth(a, b, INTR, HEIGHT, **kw)
+
+
+def test_depth_association_carries_each_mask_to_the_mask_seeing_the_same_surface():
+    la, da = _wall_view(POSE_A, 1, 2)
+    lb, db = _wall_view(POSE_B, 7, 9)
+    got = {(m.label_a, m.label_b) for m in _depth_assoc(la, lb, da, db)}
+    assert got == {(1, 7), (2, 9)}
+    # the score counts A's points landing in B's mask: B sees about all of A's left half
+    view_a, view_b = View(la, da, POSE_A), View(lb, db, POSE_B)
+    _la, _lb, scores, seen = reprojected_scores(view_a, view_b, INTR, HEIGHT, 1)
+    assert scores[0, 0] > 0.9 * seen[0] and scores[0, 1] == 0
+
+
+def test_depth_association_joins_nothing_a_camera_does_not_see():
+    la, da = _wall_view(POSE_A, 1, 2)
+    lb, db = _wall_view(POSE_B, 7, 9)
+    # B faces the other way: every point of A's wall is behind it
+    assert _depth_assoc(la, lb, da, db, pose_b=(0.0, 0.4, np.pi)) == []
+    # something 2 m in front of B hides the wall: B's depth disagrees with every point
+    assert _depth_assoc(la, lb, da, np.full_like(db, 2.0)) == []
+    # no depth in A: nothing to carry
+    assert _depth_assoc(la, lb, np.zeros_like(da), db) == []
+
+
+def test_depth_association_wants_the_share_and_the_points():
+    la, da = _wall_view(POSE_A, 1, 2)
+    lb, db = _wall_view(POSE_B, 7, 9)
+    # B's mask 7 covers only half of what B sees of A's mask 1 (the rest is unlabelled)
+    lb_half = lb.copy()
+    lb_half[: H // 2][lb_half[: H // 2] == 7] = 0
+    lb_half[H // 2 :][lb_half[H // 2 :] == 7] = 8
+    got = {(m.label_a, m.label_b) for m in _depth_assoc(la, lb_half, da, db, min_share=0.6)}
+    assert (1, 7) not in got and (1, 8) not in got and (2, 9) in got
+    assert _depth_assoc(la, lb, da, db, min_points=10**6) == []
