@@ -60,6 +60,12 @@ def main() -> None:
     ap.add_argument("--no-mutual", action="store_true")
     ap.add_argument("--every", type=int, default=1, help="every n-th route pose")
     ap.add_argument("--reversed", action="store_true", help="frames facing back along the route")
+    ap.add_argument(
+        "--back-views",
+        action="store_true",
+        help="the teach run also looks back from every frame (a rear camera); the map "
+        "associates each image with the next 6",
+    )
     ap.add_argument("--association", choices=("features", "depth", "truth"), default="features")
     a = ap.parse_args()
     cv2.setNumThreads(1)
@@ -73,7 +79,11 @@ def main() -> None:
         with first_imitate(seed, 2) as (scene, sim, ep):
             structure = set(scene.structure_ids)
             trav = render_traversal(
-                sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object
+                sim,
+                ep.teach_route,
+                look_at=ep.goal_xy,
+                look_object=ep.goal_object,
+                back_views=a.back_views,
             )
             rng = np.random.default_rng([seed, 11])
             poses = offset_poses(frame_poses(ep.teach_route)[:: a.every], rng)
@@ -81,6 +91,8 @@ def main() -> None:
                 poses = np.column_stack([poses[:, :2], wrap_angle(poses[:, 2] + math.pi)])
             frames = [(p, sim.render(pose=p, camera_height=0.4)) for p in poses]
         kw = {"structure_ids": tuple(structure)} if a.association == "truth" else {}
+        if a.back_views:
+            kw["window"] = 6
         topo, _ = build_estimated_map(trav, seg, association=a.association, **kw)
         pipe = EstimatedPerception(
             topo,
@@ -118,6 +130,7 @@ def main() -> None:
         f"{a.place}, associate window {a.associate_window}, min score {a.min_score}, "
         f"mutual {not a.no_mutual}, map association {a.association}"
         + (", frames reversed" if a.reversed else "")
+        + (", teach run with back views" if a.back_views else "")
     )
     print("stage      |  p50 ms |  p90 ms")
     for k, v in ms.items():

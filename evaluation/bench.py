@@ -37,6 +37,8 @@ class BenchOptions:
     # estimated maps' mask association: "features" (RootSIFT; rows lack it) | "depth" |
     # "truth" (the teach images' true ids: a bound, like GT-PR)
     association: str = "features"
+    # estimated maps from teach runs that also look back from every frame (a rear camera)
+    back_views: bool = False
     # the refinement's free-path fallback (methods that refine); "off": the paper's alone
     path_fallback: str = "off"
     # the refinement with nothing free in any direction: "stop" (rows lack it) or "turn"
@@ -62,6 +64,8 @@ class BenchOptions:
             raise ValueError(f"perception={self.perception!r}: choose gt or estimated")
         if self.place not in ("gt", "vlad"):
             raise ValueError(f"place={self.place!r}: choose gt or vlad")
+        if self.back_views and self.perception != "estimated":
+            raise ValueError("back_views: the estimated maps' teach runs only (perception gt)")
         if self.association not in ("features", "depth", "truth"):
             raise ValueError(f"association={self.association!r}: choose features, depth or truth")
         if self.perception == "estimated" and (self.distributed or self.scene_version < 2):
@@ -188,7 +192,9 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
     if opts.perception == "estimated":
         from evaluation.estimated_map import estimated_map_for
 
-        map_path, goal = estimated_map_for(base, sim, cache, w.segmenter(), opts.association)
+        map_path, goal = estimated_map_for(
+            base, sim, cache, w.segmenter(), opts.association, opts.back_views
+        )
     else:
         map_path = map_for(base, sim, cache)
     weights = opts.weights(method)
@@ -272,6 +278,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out |= {"perception": opts.perception, "place": opts.place}
         if opts.association != "features":
             out["association"] = opts.association
+        if opts.back_views:
+            out["back_views"] = True
     if method.refine and opts.path_fallback != "off":
         out["path_fallback"] = opts.path_fallback
     if method.refine and opts.trapped != "stop":
@@ -308,6 +316,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 row.get("perception", "gt"),
                 row.get("place", "gt"),
                 row.get("association", "features"),
+                row.get("back_views", False),
             )
             ours = (
                 opts.scene_version,
@@ -315,13 +324,15 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 opts.perception,
                 opts.place,
                 opts.association if opts.perception != "gt" else "features",
+                opts.back_views and opts.perception != "gt",
             )
             if theirs != ours:
                 raise SystemExit(
                     f"{results} holds rows of scene version {theirs[0]} / localiser "
                     f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}, association "
-                    f"{theirs[4]}); this run is version {ours[0]} / {ours[1]} / {ours[2]} "
-                    f"(place {ours[3]}, association {ours[4]}): use another --out"
+                    f"{theirs[4]}, back views {theirs[5]}); this run is version {ours[0]} / "
+                    f"{ours[1]} / {ours[2]} (place {ours[3]}, association {ours[4]}, back "
+                    f"views {ours[5]}): use another --out"
                 )
             _same_refinement(results, row, opts)
     return keys

@@ -54,6 +54,9 @@ def bench(
         "depth (masks carried by the teach run's depth and poses) or truth (the teach images' "
         "true ids: a bound, like GT-PR)",
     ),
+    back_views: bool = typer.Option(
+        False, help="estimated maps from teach runs that also look back from every frame"
+    ),
     path_fallback: str = typer.Option(
         "off",
         help="the BEV refinement's free-path fallback (IR_SAFETY_PATH_FALLBACK): off (the "
@@ -113,6 +116,7 @@ def bench(
             perception=perception,
             place=place,
             association=association,
+            back_views=back_views,
             path_fallback=path_fallback,
             trapped=trapped,
             escape=escape,

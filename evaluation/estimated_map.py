@@ -310,19 +310,30 @@ def goal_in_estimated_map(topo: TopoMap, gt_instances: np.ndarray, goal: int) ->
 
 
 def estimated_map_for(
-    ep, sim, cache_dir: Path, segmenter, association: str = "features"
+    ep, sim, cache_dir: Path, segmenter, association: str = "features", back_views: bool = False
 ) -> tuple[Path, int]:
     """The episode's teach-run map built by estimated perception, with its images' features
     beside it, and the estimated object the episode's goal is (what a user would point at in
-    the teach images); built on first use, then read from `cache_dir`."""
+    the teach images); built on first use, then read from `cache_dir`. `back_views`: the teach
+    run also looks back from every frame (a rear camera), and each image is associated with
+    the next 2 x `WINDOW` (the same number of frames facing its way)."""
     kind = "" if association == "features" else f"{association}-"  # features: the first maps
+    kind += "back-" if back_views else ""
     name = f"est-{kind}v{sim.scene.version}-{ep.scene_seed}-{ep.task}-{ep.index}{MAP_SUFFIX}"
     path = cache_dir / name
     goal_file = path.with_name(path.name + ".goal")
     if not goal_file.exists():  # written last: its presence means the map is whole
         cache_dir.mkdir(parents=True, exist_ok=True)
-        trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
-        kw = {"structure_ids": tuple(sim.scene.structure_ids)} if association == "truth" else {}
+        trav = render_traversal(
+            sim,
+            ep.teach_route,
+            look_at=ep.goal_xy,
+            look_object=ep.goal_object,
+            back_views=back_views,
+        )
+        kw: dict = {"window": 2 * WINDOW} if back_views else {}
+        if association == "truth":
+            kw["structure_ids"] = tuple(sim.scene.structure_ids)
         topo, _assoc = build_estimated_map(
             trav, segmenter, source=f"episode {ep.episode_id}", association=association, **kw
         )

@@ -34,15 +34,21 @@ def render_traversal(
     camera_height: float | None = None,
     look_at: tuple[float, float] | None = None,
     look_object: int | None = None,
+    back_views: bool = False,
 ) -> Traversal:
     """Render `route` with a services.sim.world.Simulator at the mapping camera height.
 
     With `look_at`/`look_object` (the episode's goal), the teach run also glances at the goal
     from the nearest route pose that can see it, as a mapping operator would: the goal must
     be in the map for the planner to plan to it (Reverse goals lie behind the first frame,
-    Alt Goal objects beside the route)."""
+    Alt Goal objects beside the route). `back_views`: each frame is followed by one from the
+    same place facing the other way (a rear camera on the teach run)."""
     h = sim.cfg.map_camera_height if camera_height is None else camera_height
     poses = frame_poses(route, spacing)
+    if back_views:
+        back = poses + np.array([0.0, 0.0, np.pi])
+        back[:, 2] = np.arctan2(np.sin(back[:, 2]), np.cos(back[:, 2]))
+        poses = np.stack([poses, back], axis=1).reshape(-1, 3)
     obs = [sim.render(pose=p, camera_height=h) for p in poses]
     if look_at is not None and look_object is not None:
         seen = max(int((o.instances == look_object).sum()) for o in obs)

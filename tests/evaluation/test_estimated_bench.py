@@ -22,10 +22,12 @@ def worker():
 
 
 @pytest.mark.parametrize(
-    ("place", "association"), [("gt", "features"), ("vlad", "features"), ("gt", "depth")]
-)
+    ("place", "association", "back_views"),
+    [("gt", "features", False), ("vlad", "features", False), ("gt", "depth", False),
+     ("vlad", "features", True)],
+)  # fmt: skip
 def test_estimated_episodes_drive_on_estimated_maps(
-    worker, tmp_path, monkeypatch, place, association
+    worker, tmp_path, monkeypatch, place, association, back_views
 ):
     monkeypatch.setattr("evaluation.bench._W", worker)
     opts = BenchOptions(
@@ -35,14 +37,16 @@ def test_estimated_episodes_drive_on_estimated_maps(
         perception="estimated",
         place=place,
         association=association,
+        back_views=back_views,
     )
     row = run_job(Job("main", "intentreact", SEED, "imitate"), opts)
     assert "error" not in row, row
     assert row["perception"] == "estimated" and row["place"] == place
     assert row.get("association", "features") == association
+    assert row.get("back_views", False) == back_views
     assert row["steps"] == 40 or row["success"], row
     assert row["travelled"] > 0.5, row  # it drove
-    kind = "" if association == "features" else f"{association}-"
+    kind = ("" if association == "features" else f"{association}-") + ("back-" * back_views)
     (map_path,) = (tmp_path / "maps").glob(f"est-{kind}v2-*.irmap")
     assert features_path(map_path).is_file()
     goal = int(map_path.with_name(map_path.name + ".goal").read_text())
@@ -77,6 +81,18 @@ def test_rows_of_another_map_association_are_not_resumed(tmp_path):
         done_keys(results, BenchOptions(**est))
     with pytest.raises(ValueError, match="association='sift'"):
         BenchOptions(**est, association="sift")
+
+
+def test_rows_of_maps_with_back_views_are_not_resumed_without(tmp_path):
+    results = tmp_path / "results.jsonl"
+    row = {"key": "k", "scene_version": 2, "localize": "position", "perception": "estimated"}
+    results.write_text(json.dumps({**row, "place": "vlad", "back_views": True}) + "\n")
+    est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
+    assert done_keys(results, BenchOptions(**est, back_views=True)) == {"k"}
+    with pytest.raises(SystemExit, match="back views True"):
+        done_keys(results, BenchOptions(**est))
+    with pytest.raises(ValueError, match="back_views"):
+        BenchOptions(out_dir=tmp_path, scene_version=2, back_views=True)  # GT maps: no
 
 
 def test_estimated_perception_is_refused_where_it_cannot_run(tmp_path):

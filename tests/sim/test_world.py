@@ -170,3 +170,17 @@ def test_pushing_into_a_wall_corner_never_launches_the_robot() -> None:
     assert res.collided
     assert 10.0 < sim.pose[0] < 10.44 - 0.18 + 0.01 and 1.58 + 0.18 - 0.01 < sim.pose[1] < 2.0
     sim.close()
+
+
+def test_a_teach_run_with_back_views_looks_both_ways_from_every_frame(room_sim: Simulator) -> None:
+    route = np.stack([np.linspace(1.0, 3.0, 21), np.zeros(21), np.zeros(21)], axis=1)
+    ahead = render_traversal(room_sim, route)
+    both = render_traversal(room_sim, route, back_views=True)
+    assert len(both.poses) == 2 * len(ahead.poses)
+    assert np.array_equal(both.depth[0::2], ahead.depth)  # the forward frames, unchanged
+    assert np.allclose(both.poses[1::2, :2], ahead.poses[:, :2])
+    assert np.allclose(np.abs(both.poses[1::2, 2]), np.pi)  # facing the other way
+    h, w = both.depth.shape[1:]
+    # facing -x, the centre pixel sees the back wall's inner face at x = 0
+    centre = both.depth[1::2, h // 2, w // 2]
+    assert np.allclose(centre, both.poses[1::2, 0], atol=0.05), centre
