@@ -324,7 +324,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 opts.perception,
                 opts.place,
                 opts.association if opts.perception != "gt" else "features",
-                opts.back_views and opts.perception != "gt",
+                opts.back_views,  # refused with GT perception
             )
             if theirs != ours:
                 raise SystemExit(

@@ -47,6 +47,7 @@ from shared.topomap import TopoMap
 WINDOW = 3  # each teach image against the next three
 MIN_SCORE = 2  # verified matches inside both masks (chosen on validation scenes)
 MIN_INLIERS = 15  # an image pair with fewer verified matches associates nothing
+BACK_VIEWS_WINDOW = 2 * WINDOW  # with a back view after each frame: the same frames each way
 ASSOCIATIONS = ("features", "depth")  # what a robot can run; "truth" bounds them in evaluation
 # depth association (chosen on validation scenes): points per mask pair, share of a mask's
 # points the other image sees that must land in its partner, pixel stride, and how far apart
@@ -204,13 +205,13 @@ class TruthAssociation(PairAssociation):
     def pair(self, a: int, b: int) -> list[MaskAssociation]:
         skip = set(self.structure_ids) | {0}
         ga = majority_labels(self.labels[a], self.instances[a])
-        le, _lg, counts = joint_histogram(self.labels[b], self.instances[b])
+        le, lg, counts = joint_histogram(self.labels[b], self.instances[b])
         best_b: dict[int, tuple[int, int]] = {}  # true id -> (pixels, -label) of B's best mask
         for i, e in enumerate(le.tolist()):
             if e == 0:
                 continue
             j = int(counts[i].argmax())
-            g = int(_lg[j])
+            g = int(lg[j])
             best_b[g] = max(best_b.get(g, (-1, 0)), (int(counts[i, j]), -e))
         return [
             MaskAssociation(label_a, -best_b[g][1], best_b[g][0])
@@ -316,7 +317,7 @@ def estimated_map_for(
     beside it, and the estimated object the episode's goal is (what a user would point at in
     the teach images); built on first use, then read from `cache_dir`. `back_views`: the teach
     run also looks back from every frame (a rear camera), and each image is associated with
-    the next 2 x `WINDOW` (the same number of frames facing its way)."""
+    the next `BACK_VIEWS_WINDOW` (the same number of frames facing its way)."""
     kind = "" if association == "features" else f"{association}-"  # features: the first maps
     kind += "back-" if back_views else ""
     name = f"est-{kind}v{sim.scene.version}-{ep.scene_seed}-{ep.task}-{ep.index}{MAP_SUFFIX}"
@@ -331,7 +332,7 @@ def estimated_map_for(
             look_object=ep.goal_object,
             back_views=back_views,
         )
-        kw: dict = {"window": 2 * WINDOW} if back_views else {}
+        kw: dict = {"window": BACK_VIEWS_WINDOW} if back_views else {}
         if association == "truth":
             kw["structure_ids"] = tuple(sim.scene.structure_ids)
         topo, _assoc = build_estimated_map(
