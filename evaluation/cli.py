@@ -235,3 +235,29 @@ def map_build(
         f"intra-image + {zero} same-object edges, {topo.num_images} images, "
         f"built in {dt * 1e3:.0f} ms ({dt * 1e3 / max(topo.num_images, 1):.2f} ms/frame)"
     )
+
+
+def compare(
+    a: Path = typer.Argument(..., help="results.jsonl of the candidate (A)"),
+    b: Path = typer.Argument(..., help="results.jsonl it is compared with (B)"),
+    method: str = typer.Option(
+        "", help="the method's rows to compare (needed when a file has several)"
+    ),
+    method_b: str = typer.Option(
+        "", help="B's method when it differs from A's (default: --method)"
+    ),
+    by: str = typer.Option("task", help="group by this row field: task, experiment, scene_seed"),
+) -> None:
+    """A minus B, paired over the episodes both files ran: SR and SPL with 95 % intervals,
+    episodes gained and lost, per group and over all."""
+    from evaluation.compare import compare as paired
+    from evaluation.compare import read_rows, table
+
+    try:
+        rows_a = read_rows(a, method or None)
+        rows_b = read_rows(b, (method_b or method) or None)
+        entries = paired(rows_a, rows_b, by)
+    except ValueError as e:
+        raise typer.BadParameter(str(e)) from e
+    typer.echo(f"A = {a} ({rows_a[0].get('method')}), B = {b} ({rows_b[0].get('method')})")
+    typer.echo(table(entries, by))

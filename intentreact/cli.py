@@ -32,6 +32,7 @@ SUBAPPS: list[tuple[str, str, str]] = [
 COMMANDS: list[tuple[str, str, str]] = [
     ("bench", "evaluation.cli", "bench"),
     ("demo", "evaluation.cli", "demo"),
+    ("compare", "evaluation.cli", "compare"),
     ("replay", "recording.cli", "replay"),
     ("teleop", "recording.cli", "teleop"),
 ]

@@ -189,6 +189,45 @@ def dagger_cmd(
     typer.echo(f"record: {Path(cfg.out_dir) / 'dagger_record.json'}")
 
 
+@train_app.command("rollouts")
+def rollouts_cmd(
+    start: Path = typer.Option(..., "--from", help="the controller's checkpoint to roll out"),
+    seeds: str = typer.Option("0-39", help="training scenes (all < 100000)"),
+    out_dir: Path = typer.Option(Path("data/onpolicy_estimated"), help="shard directory"),
+    perception: str = typer.Option("estimated", help="gt | estimated (no ids, no pose)"),
+    place: str = typer.Option("gt", help="estimated perception's localiser: gt | vlad"),
+    tasks: str = typer.Option("imitate,alt_goal,shortcut,reverse", help="tasks per scene"),
+    prefix: str = typer.Option("est", help="shard names: <prefix>-scene<seed>.npz"),
+    keep_every: int = typer.Option(2, min=1, help="keep every k-th visited state"),
+    workers: int = typer.Option(2, min=1, help="worker processes"),
+) -> None:
+    """On-policy states of one controller with the safety layer on training scenes, labelled
+    by the geodesic expert; fine-tune on them with `train finetune --pattern '<prefix>-*.npz'`."""
+    from training.dagger import collect
+
+    if not start.is_file():
+        raise typer.BadParameter(f"no checkpoint at {start}", param_hint="--from")
+    seed_list = _seeds(seeds, "--seeds")
+    try:
+        res = collect(
+            start,
+            seed_list,
+            out_dir,
+            tasks=_task_tuple(tasks) or (),
+            perception=perception,
+            place=place,
+            prefix=prefix,
+            workers=workers,
+            keep_every=keep_every,
+        )
+    except ValueError as e:
+        raise typer.BadParameter(str(e)) from e
+    typer.echo(
+        f"{res['episodes']} episodes, SR {res['sr']:.3f}, {res['states']} states in "
+        f"{res['seconds']:.0f} s -> {out_dir}/{prefix}-scene*.npz"
+    )
+
+
 @train_app.command("finetune")
 def finetune_cmd(
     start: Path = typer.Option(..., "--from", help="checkpoint to start from"),

@@ -147,6 +147,9 @@ class RolloutJob:
     keep_every: int
     maps_dir: str
     shard: str  # where this scene's labelled states go
+    # "estimated": frames without truth, the learned-perception pipeline and its own maps
+    perception: str = "gt"
+    place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) | "vlad" (VLAD-PR)
 
 
 def episode_indices(task: str, n: int) -> list[int]:
@@ -165,6 +168,7 @@ class _Cache:
     def __init__(self) -> None:
         self.key: tuple[int, int] | None = None
         self.models: dict[str, torch.nn.Module] = {}
+        self._segmenter = None
 
     def scene(self, seed: int, version: int):
         from services.sim.geodesic import Geodesic
@@ -186,6 +190,14 @@ class _Cache:
             self.models[path] = load_checkpoint(path).build().eval()
         return self.models[path]
 
+    def segmenter(self):
+        from services.perception.config import PerceptionConfig
+        from services.perception.estimated.segmentation import Segmenter
+
+        if self._segmenter is None:
+            self._segmenter = Segmenter(PerceptionConfig().segmenter)
+        return self._segmenter
+
 
 _CACHE = _Cache()
 
@@ -193,32 +205,63 @@ _CACHE = _Cache()
 class Recorder:
     """Wraps the in-process stack for `run_episode`: keeps, per frame, the Guidance the
     controller saw, the intent it used and the frame's true pose, and nothing else (the stack's
-    own log would hold every camera frame of the episode)."""
+    own log would hold every camera frame of the episode). A frame without a pose (estimated
+    perception) takes the pose of the simulator's truth published just before it."""
 
     def __init__(self, stack) -> None:
         self.stack = stack
         self.rows: list[tuple] = []  # (guidance, intent used, pose)
+        self.truth_pose: tuple | None = None
 
     def publish(self, key: str, msg, now: float | None = None) -> list:
-        from shared.messages import CameraFrame, Guidance, Waypoints
+        from shared.messages import CameraFrame, Guidance, SimTruth, Waypoints
 
+        if isinstance(msg, SimTruth):
+            self.truth_pose = tuple(msg.pose)
         out = self.stack.publish(key, msg, now)
         self.stack.log.clear()
         g = next((m for _, m in out if isinstance(m, Guidance)), None)
         wp = next((m for _, m in out if isinstance(m, Waypoints)), None)
         if g is not None and isinstance(msg, CameraFrame):
+            pose = msg.pose if msg.pose is not None else self.truth_pose
+            if pose is None:
+                raise RuntimeError("a frame without a pose and no simulator truth before it")
             intent = tuple(wp.intent) if wp is not None else (0.0, 0.0)
-            self.rows.append((g, intent, np.asarray(msg.pose, np.float64)))
+            self.rows.append((g, intent, np.asarray(pose, np.float64)))
         return out
 
 
-def rollout_stack(method, map_path: Path, goal_object: int, scene, cfg: DataConfig, model):
+def rollout_stack(
+    method, map_path: Path, goal_object: int, scene, cfg: DataConfig, model, job=None
+):
     """evaluation.stack.build_stack with the candidate network, perception set up for the
-    scene's version (its structure ids, the data's localiser) as the training data saw it."""
+    scene's version (its structure ids, the data's localiser) as the training data saw it, or
+    the learned-perception pipeline when the job asks for it."""
     from evaluation.stack import StackOptions, build_stack
 
-    opts = StackOptions(threads=1, structure_ids=tuple(scene.structure_ids), localize=cfg.localizer)
+    est = {}
+    if job is not None and job.perception == "estimated":
+        est = {"perception": "estimated", "place": job.place, "scene_version": scene.version}
+    opts = StackOptions(
+        threads=1, structure_ids=tuple(scene.structure_ids), localize=cfg.localizer, **est
+    )
     return build_stack(method, map_path, goal_object, opts, model=model)
+
+
+def _episode_map(job: RolloutJob, sim, scene, ep) -> tuple[Path, int]:
+    """The episode's teach-run map (built on first use) and its goal object in that map."""
+    from training.data import build_route_map
+
+    if job.perception == "estimated":
+        from evaluation.estimated_map import estimated_map_for
+
+        return estimated_map_for(ep, sim, Path(job.maps_dir), _CACHE.segmenter())
+    map_path = Path(job.maps_dir) / f"v{job.data.scene_version}-{ep.episode_id}.irmap"
+    if not map_path.exists():
+        map_path.parent.mkdir(parents=True, exist_ok=True)
+        with replacing(map_path) as tmp:  # parallel workers never read half a map
+            build_route_map(sim, scene, ep, tmp)
+    return map_path, ep.goal_object
 
 
 def run_rollouts(job: RolloutJob) -> dict:
@@ -226,25 +269,25 @@ def run_rollouts(job: RolloutJob) -> dict:
     from evaluation.episode import run_episode, sim_logic_for
     from evaluation.methods import Method
     from services.sim.episodes import EpisodeError, make_episodes
-    from training.data import build_route_map
+    from services.sim.traversal import unmapped_goal
 
     scene, sim, geo = _CACHE.scene(job.seed, job.data.scene_version)
     method = Method("candidate", "network", weights=job.checkpoint, refine=job.refine)
     model = _CACHE.model(job.checkpoint)
+    estimated = job.perception == "estimated"
+    # estimated maps need a goal the teach run images (the benchmark redraws the others too)
+    refuse = unmapped_goal(sim) if estimated else None
     results, parts, errors = [], [], []
     for task, index in job.episodes:
         try:
-            ep = make_episodes(job.seed, task, index + 1, geodesic=geo)[index]
+            ep = make_episodes(job.seed, task, index + 1, geodesic=geo, refuse=refuse)[index]
         except EpisodeError as e:
             errors.append(str(e))
             continue
-        map_path = Path(job.maps_dir) / f"v{job.data.scene_version}-{ep.episode_id}.irmap"
-        if not map_path.exists():
-            map_path.parent.mkdir(parents=True, exist_ok=True)
-            with replacing(map_path) as tmp:  # parallel workers never read half a map
-                build_route_map(sim, scene, ep, tmp)
-        rec = Recorder(rollout_stack(method, map_path, ep.goal_object, scene, job.data, model))
-        res = run_episode(ep, rec, sim_logic_for(sim, geo, job.max_steps), "candidate")
+        map_path, goal = _episode_map(job, sim, scene, ep)
+        rec = Recorder(rollout_stack(method, map_path, goal, scene, job.data, model, job))
+        logic = sim_logic_for(sim, geo, job.max_steps, rgb=estimated, truth=not estimated)
+        res = run_episode(ep, rec, logic, "candidate")
         field_nodes = goal_field(geo, ep.goal_object)
         rows, intents = [], []
         for g, intent, pose in rec.rows[:: job.keep_every]:
@@ -321,6 +364,8 @@ def scene_jobs(
     checkpoint: Path,
     shard_of,
     refine: bool = True,
+    perception: str = "gt",
+    place: str = "gt",
 ) -> list[RolloutJob]:
     episodes = tuple((t, i) for t in tasks for i in episode_indices(t, cfg.episodes_per_task))
     return [
@@ -334,9 +379,66 @@ def scene_jobs(
             keep_every=cfg.keep_every,
             maps_dir=str(Path(cfg.out_dir) / "maps"),
             shard=str(shard_of(s)),
+            perception=perception,
+            place=place,
         )
         for s in seeds
     ]
+
+
+def collect(
+    checkpoint: Path,
+    seeds: list[int],
+    out_dir: Path,
+    tasks: tuple[str, ...] = ("imitate", "alt_goal", "shortcut", "reverse"),
+    perception: str = "estimated",
+    place: str = "gt",
+    prefix: str = "est",
+    workers: int = 2,
+    keep_every: int = 2,
+    episodes_per_task: int = 1,
+    max_steps: int = 300,
+) -> dict:
+    """One round of on-policy states outside a DAgger run: `checkpoint` with the safety layer
+    on training scenes `seeds`, each visited state labelled by the geodesic expert from the true
+    pose, written as `<prefix>-scene<seed>.npz` (+ its outcome .json) under out_dir; a scene
+    already done is read back. With estimated perception the controller sees what it sees at
+    run time there (the segmenter's maps and masks, the estimated pose's intent)."""
+    from shared.conventions import is_eval_seed
+
+    if perception not in ("gt", "estimated"):
+        raise ValueError(f"perception={perception!r}: choose gt or estimated")
+    if place not in ("gt", "vlad"):
+        raise ValueError(f"place={place!r}: choose gt or vlad")
+    bad = [s for s in seeds if is_eval_seed(s)]
+    if bad:
+        raise ValueError(f"seeds {bad[:5]}: rollouts run on training scenes only")
+    cfg = replace(
+        CONFIGS["full"],
+        out_dir=str(out_dir),
+        rollout_tasks=tuple(tasks),
+        keep_every=keep_every,
+        episodes_per_task=episodes_per_task,
+        max_steps=max_steps,
+        workers=workers,
+    )
+    out_dir = Path(out_dir)
+    jobs = scene_jobs(
+        seeds,
+        tasks,
+        cfg,
+        checkpoint,
+        lambda s: out_dir / f"{prefix}-scene{s:05d}.npz",
+        perception=perception,
+        place=place,
+    )
+    t = time.perf_counter()
+    res = summarise(rollouts(jobs, workers, f"rollouts ({perception})"))
+    res["seconds"] = time.perf_counter() - t
+    res |= {"checkpoint": str(checkpoint), "perception": perception, "place": place}
+    res |= {"seeds": seeds, "tasks": list(tasks)}
+    (out_dir / f"{prefix}-record.json").write_text(json.dumps(_jsonable(res), indent=1))
+    return res
 
 
 def summarise(results: list[dict]) -> dict:

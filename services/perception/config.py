@@ -43,3 +43,8 @@ class PerceptionConfig(ServiceConfig):
     # find a view it can measure the yaw from; 0: never (the intent then starts from the
     # localised image's yaw, 130-180 deg off at a Reverse start)
     heading_search_s: float = Field(0.0, ge=0)
+    # estimated mode: the robot's position is its localised map image's ("image", the paper's)
+    # or that image's moved by the robot's offset from it ("pnp": PnP of the matches with the
+    # frame's depth, where it has >= 20 inliers, an upright camera at the right height, within
+    # 3 m). On validation scenes 900-911 the closed loop did not change: off by default
+    position: Literal["image", "pnp"] = "image"

@@ -83,6 +83,7 @@ class EstimatedPerceptionLogic(MapLogic):
             window=self.cfg.match_window,
             associate_window=self.cfg.associate_window,
             min_score=self.cfg.min_score,
+            position=self.cfg.position,
         )
         self.last_error = ""
         log.info(
@@ -161,6 +162,7 @@ class EstimatedPerceptionLogic(MapLogic):
             "nodes": self.pipeline.topo.num_nodes if self.pipeline else 0,
             "error": self.last_error,
             "yaw_from": dict(self.pipeline.counts) if self.pipeline else {},
+            "position_from": dict(self.pipeline.position_counts) if self.pipeline else {},
             "stage_ms": {k: round(v, 1) for k, v in self.stage_ms.items()},
         }
 

@@ -165,3 +165,59 @@ def test_readme_rewrite_keeps_hand_written_sections(tmp_path):
     (tmp_path / "README.md").write_text("# old\n\ngenerated\n\n## Full run plan\n\nkeep me\n")
     text = write_readme(tmp_path, None).read_text()
     assert text.endswith("## Full run plan\n\nkeep me\n") and "generated" not in text
+
+
+@pytest.mark.timeout(180)
+def test_estimated_rollouts_label_the_true_pose_of_frames_without_truth(tmp_path):
+    """`train rollouts --perception estimated`: the camera frames carry no pose and no ids, the
+    map is the segmenter's, and every state is labelled from the simulator's true pose."""
+    from services.sim.episodes import make_episodes
+    from services.sim.traversal import unmapped_goal
+    from services.sim.world import Simulator
+    from shared.mapfile import load_map
+
+    weights = Path("weights/v2/intentreact.pt")
+    res = dagger.collect(
+        weights, [2], tmp_path, tasks=("imitate",), workers=1, keep_every=1, max_steps=24
+    )
+    assert res["errors"] == [] and res["episodes"] == 1 and res["perception"] == "estimated"
+    assert sorted(p.name for p in (tmp_path / "maps").glob("*.irmap")) == [
+        "est-v2-2-imitate-0.irmap"
+    ]
+    s = load_shard(tmp_path / "est-scene00002.npz")
+    assert len(s) == res["states"] > 10 and np.all(s.kind == STATE_KINDS.index("on_policy"))
+    scene = generate_scene(2, 2)
+    sim = Simulator(scene)
+    try:
+        ep = make_episodes(2, "imitate", 1, geodesic=Geodesic(scene), refuse=unmapped_goal(sim))[0]
+    finally:
+        sim.close()
+    np.testing.assert_allclose(s.pose[0], ep.start_pose, atol=1e-6)
+    # the truth, not perception's estimate (a map image's position, the estimated yaw): the
+    # robot drives between the map's images, and the poses follow it step by step
+    images = load_map(tmp_path / "maps" / "est-v2-2-imitate-0.irmap").image_poses[:, :2]
+    off = np.min(np.linalg.norm(s.pose[:, None, :2] - images[None], axis=-1), axis=1)
+    assert np.mean(off > 0.03) > 0.5, off
+    assert np.max(np.linalg.norm(np.diff(s.pose[:, :2], axis=0), axis=1)) < 0.15
+    assert np.isfinite(s.waypoints).all()
+    record = json.loads((tmp_path / "est-record.json").read_text())
+    assert record["checkpoint"] == str(weights) and record["seeds"] == [2]
+
+
+def test_rollouts_command_names_bad_values(tmp_path):
+    from training.cli import train_app
+
+    w = "weights/v2/intentreact.pt"
+    cases = [
+        (["--seeds", "100000"], "evaluation-only"),
+        (["--perception", "lidar"], "perception='lidar'"),
+        (["--place", "gps"], "place='gps'"),
+        (["--tasks", "up"], "'up'"),
+    ]
+    for extra, message in cases:
+        args = ["rollouts", "--from", w, "--seeds", "3", "--out-dir", str(tmp_path), *extra]
+        res = CliRunner().invoke(train_app, args)
+        assert res.exit_code == 2 and message in res.output, (extra, res.output)
+    res = CliRunner().invoke(train_app, ["rollouts", "--from", str(tmp_path / "none.pt")])
+    assert res.exit_code == 2 and "no checkpoint" in res.output
+    assert not list(tmp_path.glob("*.npz"))

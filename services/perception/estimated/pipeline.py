@@ -29,12 +29,18 @@ from services.perception.estimated.yaw import (
     YawOffsetCalibrator,
     estimate_yaw,
     mask_bearing,
+    offset_position,
     predicted_bearing,
+    relative_position,
     wrap_angle,
 )
 from services.perception.localize import nearest_image
 from services.perception.matching import GtMatcher
 from shared.topomap import TopoMap
+
+# PnP inliers for position="pnp": on validation scene 900's robot frames the offsets with 20-41
+# inliers were within 0.06 m of the truth, one with 17 was 0.47 m off
+POSITION_MIN_INLIERS = 20
 
 Segment = Callable[[np.ndarray, np.ndarray, float, tuple], np.ndarray]
 
@@ -45,7 +51,7 @@ class FrameEstimate:
     ids: list[int]  # nonzero labels
     matched: list[list[int]]  # per label, its map nodes
     localized: int  # map image, -1 without a map
-    pose: tuple[float, float, float]  # localised image position + estimated yaw
+    pose: tuple[float, float, float]  # localised image position (or PnP's) + estimated yaw
     yaw_from: str  # "essential" | "rotation" | "plane" | "odometry" | "fallback"
     inliers: int  # verified matches with the localised image
     ms: dict[str, float] = field(default_factory=dict)  # per stage
@@ -66,7 +72,13 @@ class EstimatedPerception:
         min_score: int = 2,
         min_inliers: int = 15,
         mutual: bool = True,
+        position: str = "image",
     ) -> None:
+        """`position`: "image" = the localised map image's position (the paper's); "pnp" =
+        that image's pose moved by the robot's offset from it, PnP of the matches with the
+        frame's depth, where accepted (else the image's)."""
+        if position not in ("image", "pnp"):
+            raise ValueError(f"position={position!r}: choose image or pnp")
         if len(map_features) != topo.num_images:
             raise ValueError(
                 f"{len(map_features)} feature sets for a map of {topo.num_images} images"
@@ -78,6 +90,7 @@ class EstimatedPerception:
         self.min_score = min_score
         self.min_inliers = min_inliers
         self.mutual = mutual
+        self.position = position
         self.index: PlaceIndex | None = None
         if vocabulary is not None:
             self.index = PlaceIndex(vocabulary, topo.intrinsics)
@@ -89,6 +102,7 @@ class EstimatedPerception:
         self.calibrator = YawOffsetCalibrator()
         self._yaw: float | None = None  # the last yaw, carried by odometry between estimates
         self.counts: dict[str, int] = {}
+        self.position_counts: dict[str, int] = {}  # position="pnp": accepted, else the image's
 
     def reset(self) -> None:
         """A new episode: no yaw to carry, a fresh calibration."""
@@ -176,6 +190,21 @@ class EstimatedPerception:
         if yaw_pts is not None:
             pm, pf, ver = yaw_pts
             est = estimate_yaw(pm, pf, intrinsics, self.min_inliers, verification=ver)
+            if self.position == "pnp":
+                off = relative_position(  # every ratio-tested match: PnP's RANSAC verifies
+                    pm,
+                    pf,
+                    depth,
+                    intrinsics,
+                    self.topo.intrinsics,
+                    POSITION_MIN_INLIERS,
+                    drop=self.topo.camera_height - camera_height,
+                    camera_height=camera_height,
+                )
+                key = "pnp" if off.accepted else "image"
+                self.position_counts[key] = self.position_counts.get(key, 0) + 1
+                if off.accepted:
+                    x, y = offset_position(tuple(self.topo.image_poses[loc]), off)
         if self._yaw is not None:
             self._yaw = wrap_angle(self._yaw + turned)
         if est is not None and est.accepted:

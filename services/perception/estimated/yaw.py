@@ -1,4 +1,5 @@
-"""Relative yaw between a map image and the robot image, and the bearing-based fallback.
+"""Relative yaw between a map image and the robot image, and the bearing-based fallback; the
+robot's offset from a map image (PnP with the frame's depth, `relative_position`).
 
 Convention: yaw is the robot camera's heading minus the map camera's heading, counter-clockwise
 positive (the robot turned left of the map view => positive). With OpenCV camera axes (x right,
@@ -265,3 +266,87 @@ class YawOffsetCalibrator:
     def corrected(self, yaw: float) -> float:
         """The robot yaw estimate with the current offset applied."""
         return wrap_angle(yaw + self.offset)
+
+
+@dataclass(frozen=True)
+class Offset:
+    """The robot camera's position in the map camera's frame: metres to its right and ahead
+    (ground plane), from PnP on verified matches with the robot frame's depth."""
+
+    accepted: bool
+    right: float
+    forward: float
+    inliers: int
+    reason: str = ""
+
+
+def relative_position(
+    pm: np.ndarray,
+    pf: np.ndarray,
+    depth: np.ndarray,
+    intrinsics_robot: Intrinsics,
+    intrinsics_map: Intrinsics,
+    min_inliers: int = 15,
+    max_offset: float = 3.0,
+    depth_range: tuple[float, float] = (0.2, 8.0),
+    drop: float | None = None,
+    max_drop_error: float = 0.15,
+    max_tilt_deg: float = 5.0,
+    camera_height: float | None = None,
+    height_band: tuple[float, float] = (0.05, 2.2),
+) -> Offset:
+    """Where the robot camera stands relative to a map camera: the robot's matched keypoints
+    `pf` lifted to 3-D by its own depth (metres), then PnP (RANSAC) against their map pixels
+    `pm`: x_map = R x_robot + t, so the robot camera's centre is t in map camera axes (x right,
+    z forward). Rejected with fewer than `min_inliers` inliers, an offset beyond `max_offset`
+    metres (a map image that far is not the one the robot is at), a rotation that is not about
+    the vertical (pitch + roll beyond `max_tilt_deg`: both cameras are upright), or, given
+    `drop` (metres the robot camera stands below the map camera), a height that misses it by
+    more than `max_drop_error`: RANSAC on a few wrong matches fits such poses. Given the robot
+    camera's `camera_height`, only points within `height_band` metres above the floor are used:
+    a floor's or ceiling's repeating texture gives matches that pass the essential-matrix check
+    and are wrong by tens of pixels."""
+    pm = np.asarray(pm, np.float64).reshape(-1, 2)
+    pf = np.asarray(pf, np.float64).reshape(-1, 2)
+    h, w = depth.shape[:2]
+    u = np.clip(np.round(pf[:, 0]).astype(int), 0, w - 1)
+    v = np.clip(np.round(pf[:, 1]).astype(int), 0, h - 1)
+    z = depth[v, u].astype(np.float64)
+    ok = np.isfinite(z) & (z > depth_range[0]) & (z < depth_range[1])
+    if camera_height is not None:
+        above = camera_height - (pf[:, 1] - intrinsics_robot[3]) * z / intrinsics_robot[1]
+        ok &= (above > height_band[0]) & (above < height_band[1])
+    if ok.sum() < min_inliers:
+        return Offset(False, math.nan, math.nan, 0, f"{int(ok.sum())} matches with depth")
+    fx, fy, cx, cy = intrinsics_robot
+    pts = np.stack([(pf[ok, 0] - cx) * z[ok] / fx, (pf[ok, 1] - cy) * z[ok] / fy, z[ok]], axis=1)
+    found, rvec, tvec, inl = cv2.solvePnPRansac(
+        pts,
+        pm[ok],
+        camera_matrix(intrinsics_map),
+        None,
+        reprojectionError=3.0,
+        iterationsCount=200,
+        flags=cv2.SOLVEPNP_EPNP,
+    )
+    n = 0 if inl is None else len(inl)
+    if not found or n < min_inliers:
+        return Offset(False, math.nan, math.nan, n, f"{n} PnP inliers")
+    t = tvec.ravel()
+    r_robot = cv2.Rodrigues(rvec)[0].T  # map camera -> robot camera, as camera_rotation
+    tilt = math.degrees(tilt_of(r_robot, yaw_from_rotation(r_robot)))
+    if tilt > max_tilt_deg:
+        return Offset(False, math.nan, math.nan, n, f"tilt {tilt:.1f} deg")
+    if drop is not None and abs(t[1] - drop) > max_drop_error:
+        return Offset(False, math.nan, math.nan, n, f"height {t[1]:+.2f} m, not {drop:+.2f}")
+    if math.hypot(t[0], t[2]) > max_offset:
+        return Offset(False, math.nan, math.nan, n, f"offset {math.hypot(t[0], t[2]):.1f} m")
+    return Offset(True, float(t[0]), float(t[2]), n)
+
+
+def offset_position(image_pose: tuple[float, float, float], offset: Offset) -> tuple[float, float]:
+    """World (x, y) of the robot from its map image's pose (yaw counter-clockwise, forward =
+    (cos, sin), right = (sin, -cos)) and an accepted offset."""
+    x, y, yaw = image_pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    return x + offset.forward * c + offset.right * s, y + offset.forward * s - offset.right * c

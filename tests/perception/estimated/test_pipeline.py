@@ -235,3 +235,26 @@ def test_the_heading_is_unknown_until_a_yaw_is_measured_or_the_search_ends(world
     assert out.heading_known  # measured once this episode: known from then on
     out = logic.handle(keys.FRAME, frame(black, 0, "e3"), 0.0)[0][1]
     assert not out.heading_known  # a new episode searches again
+
+
+def test_pnp_position_moves_the_robot_off_its_map_image_where_it_is_measured(world):
+    """position="pnp": the robot's offset from its localised image (PnP of the matches with the
+    frame's depth) where accepted, else the image's own position, never a wild answer."""
+    topo = world["topo"]
+    with pytest.raises(ValueError, match="position='gps'"):
+        EstimatedPerception(topo, world["feats"], world["seg"], None, position="gps")
+    p = EstimatedPerception(topo, world["feats"], world["seg"], None, position="pnp")
+    image_err, pnp_err = [], []
+    for pose, obs in world["frames"]:
+        p.reset()
+        before = dict(p.position_counts)
+        est = p(obs.rgb, obs.depth, 0.4, obs.intrinsics, truth_pose=pose)
+        err = math.hypot(est.pose[0] - pose[0], est.pose[1] - pose[1])
+        accepted = p.position_counts.get("pnp", 0) > before.get("pnp", 0)
+        (pnp_err if accepted else image_err).append(err)
+    # measured on this scene's frames (0.22 m off the teach poses): the accepted offsets put the
+    # robot within a few cm; the others keep the image's position
+    assert pnp_err and max(pnp_err) < 0.15, pnp_err
+    assert all(abs(e - math.hypot(*OFFSET[:2])) < 0.25 for e in image_err), image_err
+    assert sum(p.position_counts.values()) == len(world["frames"])
+    assert sum(p.counts.values()) == len(world["frames"])

@@ -193,3 +193,84 @@ def test_single_plane_after_translation_is_answered_only_when_unambiguous(textur
     two = two_plane_view(img, math.radians(10), (0.5, 0.3, 0.0), K, depths=flat)
     est = yaw_between(feats, extract_rootsift(two), K)
     assert not est.accepted and "planar scene" in est.reason, est
+
+
+def _offset_case(rng, right: float, forward: float, yaw_deg: float, n: int = 200):
+    """Points seen by a robot camera standing (right, forward) metres from the map camera, its
+    heading turned by yaw: robot pixels with their depth, and the same points' map pixels."""
+    from services.perception.estimated.synthetic import default_intrinsics
+
+    k = default_intrinsics()
+    fx, fy, cx, cy = k
+    x_r = np.stack(
+        [rng.uniform(-2, 2, n), rng.uniform(-1, 1, n), rng.uniform(2, 6, n)], axis=1
+    )  # in front of the robot camera
+    # x_robot = R_y(yaw) (x_map - c): the map camera sees x_map = R^T x_robot + c
+    c = np.array([right, 0.9, forward])  # the robot camera is 0.9 m lower (y down)
+    x_m = x_r @ camera_rotation(math.radians(yaw_deg)) + c
+    keep = x_m[:, 2] > 0.5
+    x_r, x_m = x_r[keep], x_m[keep]
+    pf = np.stack([fx * x_r[:, 0] / x_r[:, 2] + cx, fy * x_r[:, 1] / x_r[:, 2] + cy], axis=1)
+    pm = np.stack([fx * x_m[:, 0] / x_m[:, 2] + cx, fy * x_m[:, 1] / x_m[:, 2] + cy], axis=1)
+    inside = (pf[:, 0] >= 0) & (pf[:, 0] < 320) & (pf[:, 1] >= 0) & (pf[:, 1] < 240)
+    pf, pm, x_r = pf[inside], pm[inside], x_r[inside]
+    pf = np.round(pf)  # depth is read at whole pixels
+    depth = np.zeros((240, 320), np.float32)
+    depth[pf[:, 1].astype(int), pf[:, 0].astype(int)] = x_r[:, 2]
+    return pm, pf, depth, k
+
+
+@pytest.mark.parametrize(
+    ("right", "forward", "yaw_deg"), [(0.5, 0.3, 0.0), (-0.4, -0.6, 20.0), (0.0, 1.2, -30.0)]
+)
+def test_relative_position_finds_the_robot_camera_in_the_map_camera_frame(right, forward, yaw_deg):
+    from services.perception.estimated.yaw import offset_position, relative_position
+
+    rng = np.random.default_rng(7)
+    pm, pf, depth, k = _offset_case(rng, right, forward, yaw_deg)
+    off = relative_position(pm, pf, depth, k, k)
+    assert off.accepted, off
+    assert off.right == pytest.approx(right, abs=0.05)
+    assert off.forward == pytest.approx(forward, abs=0.05)
+    # a map camera at (2, 1) facing +y: ahead is +y, its right is +x
+    x, y = offset_position((2.0, 1.0, math.pi / 2), off)
+    assert (x, y) == (pytest.approx(2.0 + right, abs=0.05), pytest.approx(1.0 + forward, abs=0.05))
+
+
+def test_relative_position_rejects_without_depth_or_beyond_its_range():
+    from services.perception.estimated.yaw import relative_position
+
+    rng = np.random.default_rng(8)
+    pm, pf, depth, k = _offset_case(rng, 0.2, 0.2, 0.0)
+    off = relative_position(pm, pf, np.zeros_like(depth), k, k)
+    assert not off.accepted and "with depth" in off.reason
+    far = relative_position(*_offset_case(rng, 0.0, 3.5, 0.0)[:3], k, k)
+    assert not far.accepted and "offset 3.5 m" in far.reason
+    shuffled = relative_position(pm, rng.permutation(pf), depth, k, k)
+    assert not shuffled.accepted
+
+
+def test_relative_position_leaves_out_a_ceiling_of_wrong_matches():
+    from services.perception.estimated.yaw import relative_position
+
+    rng = np.random.default_rng(9)
+    pm, pf, depth, k = _offset_case(rng, 0.3, 0.4, 10.0, n=120)
+    fx, fy, cx, cy = k
+    # 150 matches on a ceiling 2.5 m above the floor (the robot camera at 0.4 m): their map
+    # pixels shifted by 25 px, as a repeating texture matched one tile off
+    n = 150
+    z = rng.uniform(2.0, 4.0, n)
+    y = -(2.5 - 0.4) * np.ones(n)
+    x = rng.uniform(-1.5, 1.5, n)
+    u, v = np.round(fx * x / z + cx), np.round(fy * y / z + cy)
+    inside = (u >= 0) & (u < 320) & (v >= 0) & (v < 240)
+    u, v, z = u[inside], v[inside], z[inside]
+    depth[v.astype(int), u.astype(int)] = z
+    pf_all = np.concatenate([pf, np.stack([u, v], 1)])
+    pm_all = np.concatenate([pm, np.stack([u + 25.0, v + 5.0], 1)])
+    kept = relative_position(pm_all, pf_all, depth, k, k, camera_height=0.4)
+    assert kept.accepted and kept.right == pytest.approx(0.3, abs=0.05), kept
+    assert kept.forward == pytest.approx(0.4, abs=0.05)
+    # without the height band the ceiling outvotes the objects
+    loose = relative_position(pm_all, pf_all, depth, k, k, drop=0.9)
+    assert not loose.accepted or abs(loose.forward - 0.4) > 0.1, loose
