@@ -103,7 +103,6 @@ class _Worker:
         self.version = scene_version  # of the scenes asked for; set per job by run_job
         self.loaded: tuple[int, int] | None = None  # (seed, version) of the cached scene
         self.models: dict[Path, object] = {}
-        self._segmenter = None  # loaded on the first estimated-perception job
 
     def scene(self, seed: int):
         from services.sim.geodesic import Geodesic
@@ -134,14 +133,6 @@ class _Worker:
                 seed, task, index + 1, geodesic=self.geo, refuse=refuse
             )[index]
         return self.episodes[key]
-
-    def segmenter(self):
-        from services.perception.config import PerceptionConfig
-        from services.perception.estimated.segmentation import Segmenter
-
-        if self._segmenter is None:
-            self._segmenter = Segmenter(PerceptionConfig().segmenter)
-        return self._segmenter
 
     def model(self, path: Path):
         from services.controller.model import load_checkpoint
@@ -190,10 +181,10 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
     cache = opts.cache_dir or opts.out_dir / "maps"
     goal = base.goal_object
     if opts.perception == "estimated":
-        from evaluation.estimated_map import estimated_map_for
+        from evaluation.estimated_map import estimated_map_for, shipped_segmenter
 
         map_path, goal = estimated_map_for(
-            base, sim, cache, w.segmenter(), opts.association, opts.back_views
+            base, sim, cache, shipped_segmenter(), opts.association, opts.back_views
         )
     else:
         map_path = map_for(base, sim, cache)

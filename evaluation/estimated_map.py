@@ -13,6 +13,7 @@ edges against them."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -308,6 +309,16 @@ def goal_in_estimated_map(topo: TopoMap, gt_instances: np.ndarray, goal: int) ->
             obj = int(topo.node_instance[node])
             cover[obj] = cover.get(obj, 0) + hit
     return max(cover, key=lambda o: (cover[o], -o)) if cover else -1
+
+
+@functools.cache
+def shipped_segmenter():
+    """The perception service's default segmenter, loaded once per process (benchmark and
+    rollout workers build their episodes' maps with it)."""
+    from services.perception.config import PerceptionConfig
+    from services.perception.estimated.segmentation import Segmenter
+
+    return Segmenter(PerceptionConfig().segmenter)
 
 
 def estimated_map_for(

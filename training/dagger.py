@@ -168,7 +168,6 @@ class _Cache:
     def __init__(self) -> None:
         self.key: tuple[int, int] | None = None
         self.models: dict[str, torch.nn.Module] = {}
-        self._segmenter = None
 
     def scene(self, seed: int, version: int):
         from services.sim.geodesic import Geodesic
@@ -189,14 +188,6 @@ class _Cache:
         if path not in self.models:
             self.models[path] = load_checkpoint(path).build().eval()
         return self.models[path]
-
-    def segmenter(self):
-        from services.perception.config import PerceptionConfig
-        from services.perception.estimated.segmentation import Segmenter
-
-        if self._segmenter is None:
-            self._segmenter = Segmenter(PerceptionConfig().segmenter)
-        return self._segmenter
 
 
 _CACHE = _Cache()
@@ -253,9 +244,9 @@ def _episode_map(job: RolloutJob, sim, scene, ep) -> tuple[Path, int]:
     from training.data import build_route_map
 
     if job.perception == "estimated":
-        from evaluation.estimated_map import estimated_map_for
+        from evaluation.estimated_map import estimated_map_for, shipped_segmenter
 
-        return estimated_map_for(ep, sim, Path(job.maps_dir), _CACHE.segmenter())
+        return estimated_map_for(ep, sim, Path(job.maps_dir), shipped_segmenter())
     map_path = Path(job.maps_dir) / f"v{job.data.scene_version}-{ep.episode_id}.irmap"
     if not map_path.exists():
         map_path.parent.mkdir(parents=True, exist_ok=True)
