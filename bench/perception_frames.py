@@ -32,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from evaluation.estimated_map import BACK_VIEWS_WINDOW, build_estimated_map  # noqa: E402
+from evaluation.estimated_map import back_view_options, build_estimated_map  # noqa: E402
 from services.perception.config import PerceptionConfig  # noqa: E402
 from services.perception.estimated.mapfeatures import image_features  # noqa: E402
 from services.perception.estimated.pipeline import (  # noqa: E402
@@ -92,7 +92,7 @@ def main() -> None:
             frames = [(p, sim.render(pose=p, camera_height=0.4)) for p in poses]
         kw = {"structure_ids": tuple(structure)} if a.association == "truth" else {}
         if a.back_views:
-            kw["window"] = BACK_VIEWS_WINDOW
+            kw |= back_view_options()
         topo, _ = build_estimated_map(trav, seg, association=a.association, **kw)
         pipe = EstimatedPerception(
             topo,

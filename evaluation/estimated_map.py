@@ -265,15 +265,34 @@ def object_ids(topo: TopoMap) -> np.ndarray:
     return rank[comp]
 
 
+def back_view_options() -> dict:
+    """`build_estimated_map` options for a teach run with a back view after every frame: the
+    association window spans as many frames facing each way, and the two views of one place
+    are linked."""
+    return {"window": BACK_VIEWS_WINDOW, "link_same_place": True}
+
+
 def build_estimated_map(
-    trav, segmenter, source: str = "", association: str = "features", **kw
+    trav,
+    segmenter,
+    source: str = "",
+    association: str = "features",
+    link_same_place: bool = False,
+    **kw,
 ) -> tuple[TopoMap, PairAssociation]:
     """The teach run's map from the segmenter's masks and their association (no truth ids;
     label 0, the segmenter's background of floor and ceiling, is no node). A node's
-    `node_instance` is its estimated object (object_ids), what a goal names."""
+    `node_instance` is its estimated object (object_ids), what a goal names.
+    `link_same_place`: views taken at one place are linked (`same_place_edges`)."""
     labels = segment_traversal(trav, segmenter)
     assoc = estimated_association(trav, labels, association, **kw)
-    topo = build_map(replace(trav, instances=labels), assoc, structure_ids=(0,), source=source)
+    topo = build_map(
+        replace(trav, instances=labels),
+        assoc,
+        structure_ids=(0,),
+        source=source,
+        link_same_place=link_same_place,
+    )
     topo.node_instance = object_ids(topo)
     return topo, assoc
 
@@ -330,7 +349,8 @@ def estimated_map_for(
     run also looks back from every frame (a rear camera), and each image is associated with
     the next `BACK_VIEWS_WINDOW` (the same number of frames facing its way)."""
     kind = "" if association == "features" else f"{association}-"  # features: the first maps
-    kind += "back-" if back_views else ""
+    # "back2": back views linked to the view ahead at the same place (the first lacked it)
+    kind += "back2-" if back_views else ""
     name = f"est-{kind}v{sim.scene.version}-{ep.scene_seed}-{ep.task}-{ep.index}{MAP_SUFFIX}"
     path = cache_dir / name
     goal_file = path.with_name(path.name + ".goal")
@@ -343,7 +363,7 @@ def estimated_map_for(
             look_object=ep.goal_object,
             back_views=back_views,
         )
-        kw: dict = {"window": BACK_VIEWS_WINDOW} if back_views else {}
+        kw = back_view_options() if back_views else {}
         if association == "truth":
             kw["structure_ids"] = tuple(sim.scene.structure_ids)
         topo, _assoc = build_estimated_map(

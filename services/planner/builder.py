@@ -137,14 +137,48 @@ def bridge_edges(
     return out
 
 
+def same_place_edges(
+    per_image: Sequence[ImageNodes],
+    points: np.ndarray,
+    poses: np.ndarray,
+    camera_height: float,
+    tol: float = 0.01,
+) -> list[tuple[int, int, float]]:
+    """Edges between images taken at one place (camera positions within `tol` m: a rear
+    camera's view, a glance): each node of the later image joined to the node of the earlier
+    one nearest the camera, weighted by the way between the two through the camera's place
+    (the teach run stood there and saw both), never by the straight line between them.
+
+    Without them, a view looking back along the route reaches the goal only through the
+    objects it shares with other back views, a chain that leads back to where the route
+    started; with them, its distance is at most the way round at its own place. Through the
+    place, not straight: a straight edge from an object behind the start to one far ahead
+    would make the way back along the route look shorter than the way forward."""
+    out: list[tuple[int, int, float]] = []
+    nonempty = [im for im in per_image if len(im.node_ids)]
+    for k, cur in enumerate(nonempty):
+        cam = np.array([*poses[cur.image, :2], camera_height])
+        for prev in nonempty[:k]:
+            if np.hypot(*(poses[prev.image, :2] - cam[:2])) > tol:
+                continue
+            reach = np.linalg.norm(points[prev.node_ids] - cam, axis=1)
+            m = int(prev.node_ids[int(np.argmin(reach))])
+            for n in cur.node_ids:
+                w = float(reach.min() + np.linalg.norm(points[n] - cam))
+                out.append((min(m, int(n)), max(m, int(n)), w))
+    return out
+
+
 def build_map(
     traversal: TraversalLike,
     associate: Association = gt_association,
     structure_ids: Iterable[int] = STRUCTURE_IDS,
     min_mask_pixels: int = DEFAULT_MIN_MASK_PIXELS,
     source: str = "",
+    link_same_place: bool = False,
 ) -> TopoMap:
-    """Object topological map of one traversal; raises MapError on inconsistent input."""
+    """Object topological map of one traversal; raises MapError on inconsistent input.
+    `link_same_place`: also `same_place_edges` (teach runs with views looking back)."""
     inst_all = np.asarray(traversal.instances)
     depth_all = np.asarray(traversal.depth)
     poses = np.asarray(traversal.poses, np.float64)
@@ -203,7 +237,10 @@ def build_map(
 
     for a, b in associate(per_image):
         edges.append((min(a, b), max(a, b), 0.0))
-    edges += bridge_edges(per_image, np.array(points).reshape(-1, 3), edges)
+    pts_all = np.array(points).reshape(-1, 3)
+    if link_same_place:  # first, so no bridge joins two views of one place
+        edges += same_place_edges(per_image, pts_all, poses, traversal.camera_height)
+    edges += bridge_edges(per_image, pts_all, edges)
     edge_arr = np.array(edges, np.float64).reshape(-1, 3)
     topo = TopoMap(
         node_image=np.array(images, np.int32),

@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from evaluation.bench import BenchOptions, _Worker, done_keys, run_job
 from evaluation.experiments import Job
 from services.perception.estimated.mapfeatures import features_path
+from shared.mapfile import load_map
 
 SEED = 900  # a validation scene: the smoke runs the estimated pipeline, it scores nothing
 
@@ -46,9 +48,15 @@ def test_estimated_episodes_drive_on_estimated_maps(
     assert row.get("back_views", False) == back_views
     assert row["steps"] == 40 or row["success"], row
     assert row["travelled"] > 0.5, row  # it drove
-    kind = ("" if association == "features" else f"{association}-") + ("back-" * back_views)
+    kind = ("" if association == "features" else f"{association}-") + ("back2-" * back_views)
     (map_path,) = (tmp_path / "maps").glob(f"est-{kind}v2-*.irmap")
     assert features_path(map_path).is_file()
+    if back_views:  # the two views of each place are linked (nodes of images a place apart)
+        topo = load_map(map_path)
+        xy = topo.image_poses[:, :2]
+        a, b = topo.node_image[topo.edge_src], topo.node_image[topo.edge_dst]
+        same_place = (a != b) & (np.hypot(*(xy[a] - xy[b]).T) < 0.01)
+        assert same_place.sum() >= topo.num_images // 4
     goal = int(map_path.with_name(map_path.name + ".goal").read_text())
     assert goal > 0
 

@@ -188,3 +188,63 @@ def test_images_sharing_no_object_are_bridged_along_the_route():
     assert sorted(bridges) == [(1, 2, 2.0), (1, 3, 4.0)]
     adj = adjacency(5, *np.array([(a, b, w) for a, b, w in intra + bridges]).T)
     assert connected_components(adj, directed=False)[0] == 1
+
+
+def test_a_view_looking_back_reaches_the_goal_through_the_view_ahead_at_its_place():
+    """A teach run with a back view after every frame: the back views share objects only with
+    each other, so without same-place edges their way to the goal runs back along their chain
+    to where the route started; with them it turns round at the robot's own place."""
+    from services.planner.builder import ImageNodes, bridge_edges, same_place_edges
+    from shared.topoplan import plan_on
+
+    # images 0, 2, 4 look ahead from x = 0, 1, 2; images 1, 3, 5 look back from the same places
+    poses = np.array([[x, 0.0, yaw] for x in (0.0, 1.0, 2.0) for yaw in (0.0, np.pi)])
+    images = [
+        ImageNodes(0, np.array([0]), np.array([10], np.int32)),  # object 10, far ahead
+        ImageNodes(1, np.array([1, 2]), np.array([30, 31], np.int32)),  # behind the start
+        ImageNodes(2, np.array([3, 4]), np.array([10, 11], np.int32)),
+        ImageNodes(3, np.array([5, 6]), np.array([30, 31], np.int32)),
+        ImageNodes(4, np.array([7, 8]), np.array([11, 12], np.int32)),  # 12: the goal
+        ImageNodes(5, np.array([9, 10]), np.array([30, 31], np.int32)),
+    ]
+    o10, o11, o12, o30, o31 = (5, 3, 0), (2.5, 0.5, 0), (3.5, 0, 0), (-3, 0.5, 0), (-3, -0.5, 0)
+    points = np.array([o10, o30, o31, o10, o11, o30, o31, o11, o12, o30, o31], np.float64)
+    intra = [(1, 2, 1.0), (3, 4, 3.536), (5, 6, 1.0), (7, 8, 1.118), (9, 10, 1.0)]
+    same = [(0, 3), (4, 7), (1, 5), (5, 9), (2, 6), (6, 10)]
+    edges = intra + [(a, b, 0.0) for a, b in same]
+
+    place = same_place_edges(images, points, poses, camera_height=0.0)
+
+    def d(a, b) -> float:
+        return float(np.linalg.norm(np.subtract(a, b)))
+
+    # each back view's nodes joined to the node of the view ahead nearest the camera, by the
+    # way through the camera's place; views of different places are not joined
+    c0, c1, c2 = (0, 0, 0), (1, 0, 0), (2, 0, 0)
+    assert sorted(place) == [
+        (0, 1, pytest.approx(d(o10, c0) + d(c0, o30))),
+        (0, 2, pytest.approx(d(o10, c0) + d(c0, o31))),
+        (4, 5, pytest.approx(d(o11, c1) + d(c1, o30))),
+        (4, 6, pytest.approx(d(o11, c1) + d(c1, o31))),
+        (7, 9, pytest.approx(d(o11, c2) + d(c2, o30))),
+        (7, 10, pytest.approx(d(o11, c2) + d(c2, o31))),
+    ]
+
+    def plan(extra: list) -> object:
+        e = edges + extra
+        e += bridge_edges(images, points, e)  # as build_map: bridges only where still apart
+        a = np.array(e, np.float64)
+        return plan_on(adjacency(11, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2]), [8])
+
+    before, after = plan([]), plan(place)
+    # from the back view at x = 2 (node 9): before, the way runs back to the start's image 0
+    assert before.two_hop(9) == 0
+    assert before.distance[9] == pytest.approx(d(o10, o30) + 3.536 + 1.118)
+    # after, it turns round at its place or the one before (both reach object 11 ahead: node
+    # 7 or 4), at most the way round at its own place, and far shorter
+    assert after.two_hop(9) in (4, 7)
+    assert after.distance[9] == pytest.approx(d(o30, c1) + d(c1, o11) + 1.118)
+    assert after.distance[9] <= d(o30, c2) + d(c2, o11) + 1.118 < before.distance[9] - 5
+    # the nodes of the forward views keep their distances
+    for n in (0, 3, 4, 7, 8):
+        assert after.distance[n] == before.distance[n]
