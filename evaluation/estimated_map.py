@@ -349,8 +349,9 @@ def estimated_map_for(
     run also looks back from every frame (a rear camera), and each image is associated with
     the next `BACK_VIEWS_WINDOW` (the same number of frames facing its way)."""
     kind = "" if association == "features" else f"{association}-"  # features: the first maps
-    # "back2": back views linked to the view ahead at the same place (the first lacked it)
-    kind += "back2-" if back_views else ""
+    # "back3": back views linked to the view ahead at the same place (the first lacked it),
+    # bridged among the views facing the same way (the second bridged them in order)
+    kind += "back3-" if back_views else ""
     name = f"est-{kind}v{sim.scene.version}-{ep.scene_seed}-{ep.task}-{ep.index}{MAP_SUFFIX}"
     path = cache_dir / name
     goal_file = path.with_name(path.name + ".goal")

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial import Delaunay, QhullError
 
 from shared.conventions import MIN_MASK_PIXELS, STRUCTURE_IDS
+from shared.geometry import wrap_angle
 from shared.topomap import BUILDER_VERSION, MapError, PackedMasks, TopoMap
 
 DEFAULT_MIN_MASK_PIXELS = MIN_MASK_PIXELS
@@ -111,7 +112,10 @@ def _find(parent: list[int], i: int) -> int:
 
 
 def bridge_edges(
-    per_image: Sequence[ImageNodes], points: np.ndarray, edges: list[tuple[int, int, float]]
+    per_image: Sequence[ImageNodes],
+    points: np.ndarray,
+    edges: list[tuple[int, int, float]],
+    poses: np.ndarray | None = None,
 ) -> list[tuple[int, int, float]]:
     """Temporal edges along the teach run where object association leaves it broken.
 
@@ -119,13 +123,22 @@ def bridge_edges(
     the camera may see only new objects, and walls are not nodes) would split the graph and
     leave the start of the route without any distance to the goal. Each node of the later
     image is joined to the nearest (3D) node of the earlier one, weighted by that distance,
-    which keeps d(n) a metric path length along the route."""
+    which keeps d(n) a metric path length along the route.
+
+    With `poses` (a teach run that also looks other ways from each place), an image follows
+    the latest earlier one facing within 90° of it (`facing_pairs`), so the views ahead chain
+    among themselves and so do the views back; without, the images in order."""
     parent = list(range(len(points)))
     for a, b, _ in edges:
         parent[_find(parent, a)] = _find(parent, b)
     out: list[tuple[int, int, float]] = []
     nonempty = [im for im in per_image if len(im.node_ids)]
-    for prev, cur in zip(nonempty, nonempty[1:], strict=False):
+    pairs = (
+        zip(nonempty, nonempty[1:], strict=False)
+        if poses is None
+        else facing_pairs(nonempty, poses)
+    )
+    for prev, cur in pairs:
         roots_prev = {_find(parent, int(n)) for n in prev.node_ids}
         if any(_find(parent, int(n)) in roots_prev for n in cur.node_ids):
             continue
@@ -134,6 +147,23 @@ def bridge_edges(
             m = int(prev.node_ids[int(np.argmin(dist))])
             out.append((min(m, int(n)), max(m, int(n)), float(dist.min())))
             parent[_find(parent, int(n))] = _find(parent, m)
+    return out
+
+
+def facing_pairs(
+    nonempty: Sequence[ImageNodes], poses: np.ndarray
+) -> list[tuple[ImageNodes, ImageNodes]]:
+    """(earlier, later) for each image after the first: the latest earlier image whose
+    heading is within 90° of its own, else the one just before it."""
+    out = []
+    for k in range(1, len(nonempty)):
+        yaw = poses[nonempty[k].image, 2]
+        prev = nonempty[k - 1]
+        for cand in reversed(nonempty[:k]):
+            if abs(wrap_angle(yaw - poses[cand.image, 2])) < np.pi / 2:
+                prev = cand
+                break
+        out.append((prev, nonempty[k]))
     return out
 
 
@@ -238,9 +268,14 @@ def build_map(
     for a, b in associate(per_image):
         edges.append((min(a, b), max(a, b), 0.0))
     pts_all = np.array(points).reshape(-1, 3)
-    if link_same_place:  # first, so no bridge joins two views of one place
+    if link_same_place:
+        # bridged first, the views ahead among themselves and the views back among theirs:
+        # linked first, the two views of a place would count as connected and the way
+        # ahead would run through the views behind
+        edges += bridge_edges(per_image, pts_all, edges, poses)
         edges += same_place_edges(per_image, pts_all, poses, traversal.camera_height)
-    edges += bridge_edges(per_image, pts_all, edges)
+    else:
+        edges += bridge_edges(per_image, pts_all, edges)
     edge_arr = np.array(edges, np.float64).reshape(-1, 3)
     topo = TopoMap(
         node_image=np.array(images, np.int32),

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import re
 
-from services.sim.mjcf import _f, header, light, object_geoms, robot_and_actuators
+from services.sim.mjcf import _f, header, object_geoms, robot_and_actuators
 from services.sim.shapes import Scene
 from services.sim.sim_config import SimConfig
 from services.sim.textures import BANK_PREFIX, texture_assets
@@ -70,7 +70,8 @@ def scene_to_mjcf_v2(scene: Scene, cfg: SimConfig) -> str:
         *header(scene, cfg),
         *_materials(body),
         "  <worldbody>",
-        light(scene),
+        # lit by the camera's headlight alone, as the segmenter and the place vocabulary were
+        # trained (a directional light once reached only frames drawn after a reset)
         *body,
         *robot_and_actuators(cfg),
     ]

@@ -46,6 +46,10 @@ class Simulator:
             else mujoco.MjModel.from_xml_string(xml)
         )
         self.data = mujoco.MjData(self.model)
+        # Light directions are computed by mj_forward (mj_camlight), not by the mj_kinematics
+        # `render` calls: without this, frames drawn before the first `reset` lack the scene's
+        # directional light, and a teach run's colours would depend on whether an episode ran.
+        mujoco.mj_forward(self.model, self.data)
         self._robot_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "robot")
         self._cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, "eye")
         self._renderer: Renderer | None = None

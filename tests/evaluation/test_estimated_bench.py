@@ -48,7 +48,7 @@ def test_estimated_episodes_drive_on_estimated_maps(
     assert row.get("back_views", False) == back_views
     assert row["steps"] == 40 or row["success"], row
     assert row["travelled"] > 0.5, row  # it drove
-    kind = ("" if association == "features" else f"{association}-") + ("back2-" * back_views)
+    kind = ("" if association == "features" else f"{association}-") + ("back3-" * back_views)
     (map_path,) = (tmp_path / "maps").glob(f"est-{kind}v2-*.irmap")
     assert features_path(map_path).is_file()
     if back_views:  # the two views of each place are linked (nodes of images a place apart)

@@ -231,8 +231,9 @@ def test_a_view_looking_back_reaches_the_goal_through_the_view_ahead_at_its_plac
     ]
 
     def plan(extra: list) -> object:
-        e = edges + extra
-        e += bridge_edges(images, points, e)  # as build_map: bridges only where still apart
+        # as build_map: bridges where association leaves a gap, ahead and back apart, then
+        # the links of each place
+        e = edges + bridge_edges(images, points, edges, poses) + extra
         a = np.array(e, np.float64)
         return plan_on(adjacency(11, a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2]), [8])
 
@@ -248,3 +249,68 @@ def test_a_view_looking_back_reaches_the_goal_through_the_view_ahead_at_its_plac
     # the nodes of the forward views keep their distances
     for n in (0, 3, 4, 7, 8):
         assert after.distance[n] == before.distance[n]
+
+
+def test_with_back_views_the_views_ahead_keep_the_distances_of_a_map_without_them():
+    """A sharp left turn: the two views ahead share no object, the two views back do (an
+    object behind both places). The way ahead must be bridged between the views ahead, as in
+    a map without back views; linked through the views back, it would run round behind."""
+    from services.planner.synthetic import SyntheticTraversal, intrinsics_for, render
+    from shared.topoplan import plan_to_object
+
+    objects = {  # ahead of the first place, ahead after the turn (60: the goal), behind both
+        40: np.array([2.0, 0.1, 0.6]),
+        41: np.array([2.0, -0.6, 0.5]),
+        50: np.array([0.2, 2.0, 0.6]),
+        60: np.array([0.9, 2.2, 0.5]),
+        70: np.array([-1.0, -1.5, 0.6]),
+    }
+    ahead = np.array([[0.0, 0.0, 0.0], [0.4, 0.0, np.radians(80)]])
+    back = ahead + [0.0, 0.0, np.pi]
+    intr = intrinsics_for(320, 240)
+
+    def traversal(poses: np.ndarray) -> SyntheticTraversal:
+        views = [render(objects, p, intr, 1.3) for p in poses]
+        inst = np.stack([v[0] for v in views])
+        return SyntheticTraversal(
+            rgb=np.zeros((*inst.shape, 3), np.uint8),
+            depth=np.stack([v[1] for v in views]),
+            instances=inst,
+            poses=poses,
+            intrinsics=intr,
+            camera_height=1.3,
+            scene_seed=0,
+            objects=objects,
+        )
+
+    alone = build_map(traversal(ahead), structure_ids=(1, 2))
+    both = build_map(
+        traversal(np.stack([ahead, back], axis=1).reshape(-1, 3)),
+        structure_ids=(1, 2),
+        link_same_place=True,
+    )
+    seen = [set(both.node_instance[both.node_image == i].tolist()) for i in range(4)]
+    assert seen == [{40, 41}, {70}, {50, 60}, {70}]  # the case: ahead apart, behind shared
+
+    def by_object(topo, image: int) -> dict[int, float]:
+        plan = plan_to_object(topo, 60)
+        nodes = np.flatnonzero(topo.node_image == image)
+        return {int(topo.node_instance[n]): float(plan.distance[n]) for n in nodes}
+
+    # the views ahead (images 0 and 2 with back views, 0 and 1 without) keep their distances
+    assert by_object(both, 0) == pytest.approx(by_object(alone, 0))
+    assert by_object(both, 2) == pytest.approx(by_object(alone, 1))
+    # and the view back at the first place reaches the goal by turning round there
+    start_back = by_object(both, 1)[70]
+    assert start_back < min(by_object(both, 0).values()) + 2 * np.linalg.norm(objects[70][:2])
+
+
+def test_each_view_is_bridged_from_the_latest_one_facing_its_way():
+    from services.planner.builder import ImageNodes, facing_pairs
+
+    poses = np.array([[0, 0, 0.0], [0, 0, np.pi], [0.4, 0, 0.2], [0.4, 0, -3.0], [0.8, 0, 1.2]])
+    images = [ImageNodes(i, np.array([i]), np.array([i], np.int32)) for i in range(5)]
+    pairs = [(a.image, b.image) for a, b in facing_pairs(images, poses)]
+    # the first view back has no earlier view its way: the one just before it; image 4 turns
+    # 58° from image 2 (within 90°), and image 3 (-3.0 rad) faces away from it
+    assert pairs == [(0, 1), (0, 2), (1, 3), (2, 4)]

@@ -184,3 +184,21 @@ def test_a_teach_run_with_back_views_looks_both_ways_from_every_frame(room_sim: 
     # facing -x, the centre pixel sees the back wall's inner face at x = 0
     centre = both.depth[1::2, h // 2, w // 2]
     assert np.allclose(centre, both.poses[1::2, 0], atol=0.05), centre
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_colours_at_a_pose_do_not_depend_on_what_the_simulator_did_before(version: int) -> None:
+    """A teach run drawn in a fresh simulator and one drawn after an episode began (reset,
+    driving) must be the same pictures, or the segmenter sees two kinds of frames."""
+    sim = Simulator(generate_scene(3, version=version))
+    try:
+        x, y = sim.scene.rooms[0].bounds.center
+        pose = np.array([x, y, 0.7])
+        fresh = sim.render(pose=pose, camera_height=1.3)
+        sim.reset((x, y, 2.0))
+        sim.step(0.3, 0.5)
+        later = sim.render(pose=pose, camera_height=1.3)
+        assert np.array_equal(fresh.depth, later.depth)
+        assert np.array_equal(fresh.rgb, later.rgb)
+    finally:
+        sim.close()
