@@ -268,14 +268,12 @@ def build_map(
     for a, b in associate(per_image):
         edges.append((min(a, b), max(a, b), 0.0))
     pts_all = np.array(points).reshape(-1, 3)
+    # bridged before the places are linked, the views ahead among themselves and the views
+    # back among theirs: linked first, the two views of a place would count as connected and
+    # the way ahead would run through the views behind
+    edges += bridge_edges(per_image, pts_all, edges, poses if link_same_place else None)
     if link_same_place:
-        # bridged first, the views ahead among themselves and the views back among theirs:
-        # linked first, the two views of a place would count as connected and the way
-        # ahead would run through the views behind
-        edges += bridge_edges(per_image, pts_all, edges, poses)
         edges += same_place_edges(per_image, pts_all, poses, traversal.camera_height)
-    else:
-        edges += bridge_edges(per_image, pts_all, edges)
     edge_arr = np.array(edges, np.float64).reshape(-1, 3)
     topo = TopoMap(
         node_image=np.array(images, np.int32),

@@ -74,9 +74,20 @@ def corridor_traversal(
         side = 1.0 if k % 2 else -1.0
         x = 1.0 + (k // 2) * 1.2 + rng.uniform(-0.2, 0.2)
         objects[10 + k] = np.array([x, side * rng.uniform(0.8, 1.4), rng.uniform(0.3, 1.0)])
-    intr = intrinsics_for(shape[1], shape[0])
     xs = np.linspace(0.0, (objects_per_side - 1) * 1.2, steps)
     poses = np.stack([xs, np.zeros(steps), np.zeros(steps)], axis=1)
+    return traversal_of(objects, poses, camera_height, shape, seed)
+
+
+def traversal_of(
+    objects: dict[int, np.ndarray],
+    poses: np.ndarray,
+    camera_height: float = 1.3,
+    shape: tuple[int, int] = (240, 320),
+    seed: int = 0,
+) -> SyntheticTraversal:
+    """The teach run of `objects` seen from each of `poses` (M, 3), colour left black."""
+    intr = intrinsics_for(shape[1], shape[0])
     rendered = [render(objects, p, intr, camera_height, shape) for p in poses]
     inst = np.stack([r[0] for r in rendered])
     depth = np.stack([r[1] for r in rendered])

@@ -255,7 +255,7 @@ def test_with_back_views_the_views_ahead_keep_the_distances_of_a_map_without_the
     """A sharp left turn: the two views ahead share no object, the two views back do (an
     object behind both places). The way ahead must be bridged between the views ahead, as in
     a map without back views; linked through the views back, it would run round behind."""
-    from services.planner.synthetic import SyntheticTraversal, intrinsics_for, render
+    from services.planner.synthetic import traversal_of
     from shared.topoplan import plan_to_object
 
     objects = {  # ahead of the first place, ahead after the turn (60: the goal), behind both
@@ -267,25 +267,9 @@ def test_with_back_views_the_views_ahead_keep_the_distances_of_a_map_without_the
     }
     ahead = np.array([[0.0, 0.0, 0.0], [0.4, 0.0, np.radians(80)]])
     back = ahead + [0.0, 0.0, np.pi]
-    intr = intrinsics_for(320, 240)
-
-    def traversal(poses: np.ndarray) -> SyntheticTraversal:
-        views = [render(objects, p, intr, 1.3) for p in poses]
-        inst = np.stack([v[0] for v in views])
-        return SyntheticTraversal(
-            rgb=np.zeros((*inst.shape, 3), np.uint8),
-            depth=np.stack([v[1] for v in views]),
-            instances=inst,
-            poses=poses,
-            intrinsics=intr,
-            camera_height=1.3,
-            scene_seed=0,
-            objects=objects,
-        )
-
-    alone = build_map(traversal(ahead), structure_ids=(1, 2))
+    alone = build_map(traversal_of(objects, ahead), structure_ids=(1, 2))
     both = build_map(
-        traversal(np.stack([ahead, back], axis=1).reshape(-1, 3)),
+        traversal_of(objects, np.stack([ahead, back], axis=1).reshape(-1, 3)),
         structure_ids=(1, 2),
         link_same_place=True,
     )
