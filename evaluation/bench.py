@@ -215,6 +215,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
             opts.max_steps,
             opts.out_dir / "logs",
             scene_version=opts.scene_version,
+            goal_object=goal,
         )
     else:
         stack = build_stack(

@@ -29,7 +29,8 @@ def episode_configs(
     """The typed configs of this episode: those of the in-process stack plus the lock-step
     simulator service waiting for the reset."""
     cfgs = service_configs(method_registry.get(job.method), map_path, goal_object, opts)
-    cfgs["sim"] = sim_config(max_steps).model_copy(
+    estimated = opts.perception == "estimated"  # colour frames, and no ids or pose in them
+    cfgs["sim"] = sim_config(max_steps, rgb=estimated, truth=not estimated).model_copy(
         update={
             "scene_seed": job.scene_seed,
             "task": job.task,
@@ -52,9 +53,13 @@ def run_distributed(
     log_dir: Path,
     timeout_s: float = 600.0,
     scene_version: int = 1,
+    goal_object: int | None = None,
 ) -> EpisodeResult:
+    """`goal_object`: the map's goal node when it is not the episode's true object (an
+    estimated map's goal is the estimated object covering it)."""
     t0 = time.perf_counter()
-    cfgs = episode_configs(job, map_path, base.goal_object, opts, max_steps, scene_version)
+    goal = base.goal_object if goal_object is None else goal_object
+    cfgs = episode_configs(job, map_path, goal, opts, max_steps, scene_version)
     bias_deg = opts.intent_bias_deg
     log_path = log_dir / f"{job.key.replace('|', '_')}.log"
     with StackSession(cfgs, log_path) as stack:

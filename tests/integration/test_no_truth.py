@@ -2,23 +2,28 @@
 robot's. Estimated perception (segmenter, VLAD-PR, RootSIFT association, essential-matrix
 yaw), the planner, the controller and a safety layer on odometry still drive the robot
 through a real router; the truth stays on sim/truth, read here only to judge. The world runs
-in lock-step (it waits for each command), so where the robot ends does not depend on how fast
-this machine is: in real time a slower machine carries the yaw over longer gaps between
-estimates, and the same episode once ended 1 m short of the progress asserted here."""
+in lock-step (it waits for each command) with the benchmark's settings, so the distributed
+stack must retrace the in-process episode exactly and reach its goal; in real time a slower
+machine carries the yaw over longer gaps between estimates. (This test once stepped the world
+by 0.1 s a command, not the benchmark's 0.25 s, and its robot did not reach a goal the
+benchmark's reaches in 122 steps.)"""
 
 from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 
 from evaluation import methods
+from evaluation.distributed import episode_configs
+from evaluation.episode import run_episode, sim_logic_for
 from evaluation.estimated_map import estimated_map_for
+from evaluation.experiments import Job
 from evaluation.session import StackSession
-from evaluation.stack import StackOptions, service_configs
+from evaluation.stack import StackOptions, build_stack
 from services.perception.config import PerceptionConfig
 from services.perception.estimated.segmentation import Segmenter
-from services.sim.config import SimServiceConfig
 from services.sim.episodes import make_episodes
 from services.sim.geodesic import Geodesic
 from services.sim.scene import generate_scene
@@ -26,34 +31,43 @@ from services.sim.world import Simulator
 from shared import codec, keys
 from shared.messages import CameraFrame, PerceptionObjects, ServiceStats, SimReset
 
-# a validation scene; its Imitate episode reached the goal in lock-step with either localiser
+# a validation scene; its Imitate episode reaches the goal in lock-step with either localiser
 # (its Shortcut episode, used before, did only while robot frames had a light of their own)
-SEED, TASK = 900, "imitate"
+SEED, TASK, MAX_STEPS = 900, "imitate", 300
 
 
 @pytest.mark.timeout(400)
 def test_estimated_perception_drives_without_truth(tmp_path):
     scene = generate_scene(SEED, 2)
-    sim = Simulator(scene)
+    sim, geo = Simulator(scene), Geodesic(scene)
+    opts = StackOptions(
+        structure_ids=tuple(scene.structure_ids),
+        scene_version=2,
+        perception="estimated",
+        place="vlad",
+    )
+    method = methods.get("intentreact")
     try:
-        ep = make_episodes(SEED, TASK, 1, geodesic=Geodesic(scene))[0]
+        ep = make_episodes(SEED, TASK, 1, geodesic=geo)[0]
         map_path, goal = estimated_map_for(
             ep, sim, tmp_path / "maps", Segmenter(PerceptionConfig().segmenter)
         )
+        assert goal > 0
+        # the same episode in-process: the distributed stack must retrace it step for step
+        inproc = run_episode(
+            ep,
+            build_stack(method, map_path, goal, opts),
+            sim_logic_for(sim, geo, MAX_STEPS, rgb=True, truth=False),
+            method.name,
+            record=True,
+        )
     finally:
         sim.close()
-    assert goal > 0
-    opts = StackOptions(scene_version=2, perception="estimated", place="vlad")
-    cfgs = service_configs(methods.get("intentreact"), map_path, goal, opts, lockstep=True)
-    assert cfgs["safety"].pose_source == "odometry"
-    cfgs["sim"] = SimServiceConfig(
-        mode="lockstep",
-        scene_seed=SEED,
-        scene_version=2,
-        task=TASK,
-        max_steps=900,
-        send_truth=False,
+    cfgs = episode_configs(
+        Job("main", method.name, SEED, TASK), map_path, goal, opts, MAX_STEPS, scene_version=2
     )
+    assert cfgs["safety"].pose_source == "odometry"
+    assert not cfgs["sim"].send_truth and cfgs["sim"].send_rgb
     frames: list[CameraFrame] = []
     objects: list[PerceptionObjects] = []
     stats: dict[str, ServiceStats] = {}
@@ -77,6 +91,7 @@ def test_estimated_perception_drives_without_truth(tmp_path):
         stack.reset(SimReset(scene_seed=SEED, task=TASK, episode_index=0))
         ended = stack.wait_done(300)
         done = stack.last_truth()
+        truths = dict(stack.truths)
         time.sleep(2.5)  # two stats periods: the counters settle
     tail = log.read_text()[-3000:]
     assert done is not None, tail
@@ -90,7 +105,9 @@ def test_estimated_perception_drives_without_truth(tmp_path):
     assert len(localised) >= 0.9 * len(objects) > 20, (len(localised), len(objects))
     matched = sum(1 for o in objects if any(o.matched_nodes))
     print(f"objects {len(objects)}, localised {len(localised)}, with a match {matched}; {done}")
-    assert matched >= 0.1 * len(objects)  # measured 0.24 (212 of 902)
-    # it drives: metres travelled and the distance to the goal shrinks (or the goal reached)
-    assert done.travelled > 2.0, done
-    assert done.success or done.geodesic_to_goal < done.initial_distance - 1.0, (ended, done)
+    assert matched >= 0.7 * len(objects)  # measured 0.84 (103 of 123)
+    # it drives, to the goal, along exactly the in-process trajectory (in lock-step nothing
+    # may depend on which message reaches a process first)
+    assert done.success and inproc.success, (ended, done, inproc.steps)
+    poses = np.array([truths[k].pose for k in sorted(truths)][:-1])
+    np.testing.assert_array_equal(poses, np.array([r.pose for r in inproc.trajectory]))
