@@ -47,6 +47,7 @@ CI_NOTE = (
 DERIVED: dict[str, Callable[[dict], object]] = {
     "offset": lambda r: round(abs(float(r.get("heading_offset_deg", 0.0)))),
     "alpha": lambda r: None if r.get("noise_deg") is None else round(float(r["noise_deg"])),
+    "setting": lambda r: _setting(r),  # estimated perception's localiser and teach views
 }
 
 
@@ -73,8 +74,12 @@ def load_rows(jsonl_path: str | Path) -> list[dict]:
             continue
         key = tuple(row.get(k) for k in ("experiment", "method", "episode_id"))
         # the perception setting is part of what an episode is: one file may hold the
-        # GT-PR and the VLAD-PR runs of the same episodes
-        setting = (row.get("perception", "gt"), row.get("place", "gt"))
+        # GT-PR and the VLAD-PR runs of the same episodes, on maps with and without back views
+        setting = (
+            row.get("perception", "gt"),
+            row.get("place", "gt"),
+            bool(row.get("back_views", False)),
+        )
         rows[key + (row.get("heading_offset_deg"), row.get("noise_deg")) + setting] = row
     if bad:
         log.warning("%s: %d malformed line(s) skipped", path, bad)
@@ -312,8 +317,12 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
     common episodes and says how many were unpaired."""
     everything = rows
     estimated = any(r.get("perception") == "estimated" for r in rows)
-    if estimated:  # the comparisons pair one localiser's episodes: GT-PR's when it is there
-        rows = [r for r in rows if r.get("place", "gt") == "gt"] or rows
+    if estimated:  # the comparisons pair one setting's episodes: GT-PR forward-only first
+        rows = next(
+            chosen
+            for setting in PERCEPTION_SETTINGS
+            if (chosen := [r for r in rows if _setting(r) == setting])
+        )
     sr, spl = paired_differences(rows, "sr", intersect), paired_differences(rows, "spl", intersect)
     md = [
         "# IntentReact closed-loop benchmark",
@@ -335,7 +344,12 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
     cells = {(m, t): main.get((m, t)) for m in MAIN_METHODS for t in MAIN_TASKS}
     md += [
         "",
-        f"## Main comparison ({'estimated perception, GT-PR' if estimated else 'GT-Topological'})",
+        "## Main comparison "
+        + (
+            f"(estimated perception, {_setting_label(_setting(rows[0]))})"
+            if estimated
+            else "(GT-Topological)"
+        ),
         "",
     ]
     md += ["Cells: SR / SPL / SSPL (%) · mean steps of successes. " + _n_line(cells.values()), ""]
@@ -566,16 +580,29 @@ def _save(fig, out_png: str | Path) -> Path:
     return out
 
 
+# estimated perception's settings in table order: (localiser, teach runs with back views)
+PERCEPTION_SETTINGS = (("gt", False), ("vlad", False), ("gt", True), ("vlad", True))
+
+
+def _setting(row: dict) -> tuple[str, bool]:
+    return row.get("place", "gt"), bool(row.get("back_views", False))
+
+
+def _setting_label(setting: tuple[str, bool]) -> str:
+    place, back = setting
+    return {"gt": "GT-PR", "vlad": "VLAD-PR"}[place] + (", back views" if back else "")
+
+
 def learned_perception_table(rows: list[dict]) -> list[str]:
     """The paper's learned-perception table from main-experiment rows of estimated
     perception: one line per (method, localiser), GT-PR lines first, SR / SPL / SSPL (%)."""
     est = [r for r in rows if r.get("perception") == "estimated" and r["experiment"] == "main"]
-    cells = summarize_rows(est, ("method", "place", "task"))
+    cells = summarize_rows(est, ("method", "setting", "task"))
     body = []
-    for place, label in (("gt", "GT-PR"), ("vlad", "VLAD-PR")):
+    for setting in PERCEPTION_SETTINGS:
         for m in MAIN_METHODS:
-            line = [cells.get((m, place, t)) for t in MAIN_TASKS]
+            line = [cells.get((m, setting, t)) for t in MAIN_TASKS]
             if any(s is not None for s in line):
-                body.append([f"{m} ({label})"] + [_triple(s) for s in line])
+                body.append([f"{m} ({_setting_label(setting)})"] + [_triple(s) for s in line])
     out = ["Cells: SR / SPL / SSPL (%). " + _n_line(s for s in cells.values()), ""]
     return out + _table(["Method (localiser)", *(TASK_TITLES[t] for t in MAIN_TASKS)], body)

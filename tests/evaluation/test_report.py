@@ -331,6 +331,26 @@ def test_tables_of_estimated_runs_compare_gt_pr_and_list_both_localisers(tmp_pat
     assert "intentreact (GT-PR)" in learned and "intentreact (VLAD-PR) | 100.0" in learned
 
 
+def test_back_view_rows_are_their_own_setting_and_a_vlad_run_is_named_so(tmp_path):
+    est = {"perception": "estimated"}
+    fwd = row("main", "intentreact", "reverse", ok=False, dt=5.0, place="vlad", **est)
+    back = dict(fwd, success=True, final_distance=0.0, back_views=True)  # same episode
+    path = tmp_path / "r.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in (fwd, back)))
+    got = load_rows(path)
+    assert sorted((bool(r.get("back_views")), r["success"]) for r in got) == [
+        (False, False),
+        (True, True),
+    ]
+    text = write_tables(got, tmp_path / "t.md").read_text()
+    # only VLAD-PR rows: the main table pairs the forward-only ones and says which they are
+    main = text.split("## Main comparison (estimated perception, VLAD-PR)")[1].split("##")[0]
+    assert "| intentreact | – | – | – | 0.0 / 0.0 / 50.0 · – |" in main
+    learned = text.split("## Learned perception")[1]
+    assert "| intentreact (VLAD-PR) | – | – | – | 0.0 / 0.0 / 50.0 |" in learned
+    assert "| intentreact (VLAD-PR, back views) | – | – | – | 100.0 / 100.0 / 100.0 |" in learned
+
+
 def test_contact_table_golden(rows, tmp_path):
     """Share of main episodes with any contact step, and mean contact steps, per cell."""
     rows = [dict(r) for r in rows]
