@@ -44,10 +44,23 @@ CI_NOTE = (
 
 # Grouping keys that are not plain row fields. The opposite sign is drawn per episode, so the
 # offset groups by magnitude; the noise alpha is not in EpisodeResult, the bench adds it.
+# estimated perception's settings in table order: (localiser, teach runs with back views)
+PERCEPTION_SETTINGS = (("gt", False), ("vlad", False), ("gt", True), ("vlad", True))
+
+
+def _setting(row: dict) -> tuple[str, bool]:
+    return row.get("place", "gt"), bool(row.get("back_views", False))
+
+
+def _setting_label(setting: tuple[str, bool]) -> str:
+    place, back = setting
+    return {"gt": "GT-PR", "vlad": "VLAD-PR"}[place] + (", back views" if back else "")
+
+
 DERIVED: dict[str, Callable[[dict], object]] = {
     "offset": lambda r: round(abs(float(r.get("heading_offset_deg", 0.0)))),
     "alpha": lambda r: None if r.get("noise_deg") is None else round(float(r["noise_deg"])),
-    "setting": lambda r: _setting(r),  # estimated perception's localiser and teach views
+    "setting": _setting,  # estimated perception's localiser and teach views
 }
 
 
@@ -75,11 +88,7 @@ def load_rows(jsonl_path: str | Path) -> list[dict]:
         key = tuple(row.get(k) for k in ("experiment", "method", "episode_id"))
         # the perception setting is part of what an episode is: one file may hold the
         # GT-PR and the VLAD-PR runs of the same episodes, on maps with and without back views
-        setting = (
-            row.get("perception", "gt"),
-            row.get("place", "gt"),
-            bool(row.get("back_views", False)),
-        )
+        setting = (row.get("perception", "gt"), *_setting(row))
         rows[key + (row.get("heading_offset_deg"), row.get("noise_deg")) + setting] = row
     if bad:
         log.warning("%s: %d malformed line(s) skipped", path, bad)
@@ -578,19 +587,6 @@ def _save(fig, out_png: str | Path) -> Path:
     fig.savefig(out)
     plt.close(fig)
     return out
-
-
-# estimated perception's settings in table order: (localiser, teach runs with back views)
-PERCEPTION_SETTINGS = (("gt", False), ("vlad", False), ("gt", True), ("vlad", True))
-
-
-def _setting(row: dict) -> tuple[str, bool]:
-    return row.get("place", "gt"), bool(row.get("back_views", False))
-
-
-def _setting_label(setting: tuple[str, bool]) -> str:
-    place, back = setting
-    return {"gt": "GT-PR", "vlad": "VLAD-PR"}[place] + (", back views" if back else "")
 
 
 def learned_perception_table(rows: list[dict]) -> list[str]:
