@@ -6,6 +6,7 @@ from __future__ import annotations
 import threading
 
 import numpy as np
+import pytest
 import zenoh
 
 from shared import codec
@@ -70,3 +71,23 @@ def test_large_frame_round_trips_through_router(cluster):
     assert out.seq == 3 and out.intrinsics == (1.0, 2.0, 3.0, 4.0)
     assert out.depth.tobytes() == msg.depth.tobytes()
     assert out.instances.tobytes() == msg.instances.tobytes()
+
+
+def test_zenoh_buffers_still_need_a_copy_to_be_read():
+    """Why `payload_bytes` copies and `ShmWriter` copies the encoded message once more: this
+    binding's buffers expose no buffer protocol, and a chunk takes only bytes or bytearray.
+    Should a zenoh upgrade make either call below succeed, decoding in place (no copy per
+    receive) or encoding straight into the chunk becomes possible: revisit both then."""
+    p = b"x" * SHM_MIN_BYTES
+    writer = ShmWriter(1 << 20)
+    chunk = writer.wrap(p)
+    with pytest.raises(TypeError):
+        chunk[0:4] = memoryview(b"abcd")  # an array's memory cannot be written without bytes
+    with pytest.raises(TypeError):
+        chunk[0:4] = np.arange(4, dtype=np.uint8)
+    with pytest.raises(TypeError):
+        memoryview(chunk)
+    received = zenoh.ZBytes(chunk)
+    for buffer in (received, received.as_shm(), zenoh.ZBytes(p)):
+        with pytest.raises(TypeError):
+            memoryview(buffer)
