@@ -34,7 +34,7 @@ from bench.transport import SIZES, EchoLogic, frame  # noqa: E402
 from shared import bus as shared_bus  # noqa: E402
 from shared import codec, keys  # noqa: E402
 from shared import service as shared_service  # noqa: E402
-from shared.bus import Bus, BusSettings  # noqa: E402
+from shared.bus import ZENOH_SHM_TRANSPORT_BYTES, Bus, BusSettings  # noqa: E402
 from shared.messages import CameraFrame  # noqa: E402
 from shared.service import ServiceConfig, run_service  # noqa: E402
 
@@ -245,7 +245,7 @@ def main() -> None:
         log: list[tuple[str, int]] = []
         instrument(log)
         try:
-            with c.bus() as bus:
+            with c.bus(shm_transport_bytes=ZENOH_SHM_TRANSPORT_BYTES) as bus:
                 want = {keys.health("bench_echo"), "health/bench_raw"}
                 wait_until(lambda b=bus, w=want: w <= set(b.alive(keys.HEALTH_ALL)), 20, "echoes")
                 client, raw_rtt = measure(bus, name, a.n, log)

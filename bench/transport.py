@@ -46,7 +46,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from shared import codec, keys  # noqa: E402
-from shared.bus import Bus, BusSettings, payload_bytes  # noqa: E402
+from shared.bus import ZENOH_SHM_TRANSPORT_BYTES, Bus, BusSettings, payload_bytes  # noqa: E402
 from shared.messages import CameraFrame, IntentSelect  # noqa: E402
 from shared.service import Logic, ServiceConfig, run_service  # noqa: E402
 
@@ -72,12 +72,18 @@ class EchoLogic(Logic):
         return [("bench/pong", msg)]
 
 
+def zenoh_default(settings: BusSettings) -> BusSettings:
+    """The raw paths run zenoh as it comes: its own shared memory for 3 KB and up on (the
+    runtime turns that off and writes payloads from 64 KiB into a pool of its own)."""
+    return settings.model_copy(update={"shm_transport_bytes": ZENOH_SHM_TRANSPORT_BYTES})
+
+
 def serve(kind: str, endpoint: str, robot_id: str) -> None:
     settings = BusSettings(connect=[endpoint], robot_id=robot_id)
     if kind == "runtime":
         run_service("bench_echo", ServiceConfig(bus=settings, max_age_s=0), EchoLogic())
         return
-    with Bus(settings) as bus:
+    with Bus(zenoh_default(settings)) as bus:
         s = bus.session
         fwd = s.declare_publisher(bus.key("raw/fwd/pong"))
         byt = s.declare_publisher(bus.key("raw/bytes/pong"))
@@ -223,7 +229,7 @@ def throughput(endpoint: str, robot_id: str, n: int) -> dict[str, float]:
     do), so neither rate counts dropped messages."""
     small = IntentSelect(robot_id=robot_id, source="operator")
     payload = codec.encode(small)
-    settings = BusSettings(connect=[endpoint], robot_id=robot_id)
+    settings = zenoh_default(BusSettings(connect=[endpoint], robot_id=robot_id))
     with Bus(settings) as rx, Bus(settings) as tx:
         raw_pub = tx.session.declare_publisher(
             tx.key("bench/small/raw"), congestion_control=zenoh.CongestionControl.BLOCK
@@ -291,7 +297,7 @@ def main() -> None:
     argv = [sys.executable, __file__, "--endpoint", c.endpoint, "--robot", a.robot, "--serve"]
     echoes = [subprocess.Popen([*argv, k], env=env) for k in ("raw", "runtime")]
     try:
-        with c.bus() as bus:
+        with c.bus(shm_transport_bytes=ZENOH_SHM_TRANSPORT_BYTES) as bus:
             want = {keys.health("bench_echo"), "health/bench_raw"}
             wait_until(lambda: want <= set(bus.alive(keys.HEALTH_ALL)), 20, "both echoes")
             client = Client(bus)

@@ -40,6 +40,11 @@ class BusSettings(BaseSettings):
     # Per-process shared-memory pool for payloads >= 64 KiB (see ShmWriter); 0 turns it off
     # (e.g. a container whose small /dev/shm cannot hold it); zenoh then copies as usual.
     shm_pool_bytes: int = Field(16 * 1024 * 1024, ge=0)
+    # zenoh's own shared memory for payloads from 3 KB up to the pool's 64 KiB: a pool of this
+    # size per session; 0 (the default) turns it off and those payloads go over the socket.
+    # A receiver keeps every sender's pool mapped for good, also after the sender exits, so
+    # each restart of a sender would cost each of its receivers the whole pool again.
+    shm_transport_bytes: int = Field(0, ge=0)
     # Authentication (shared.security): the identity this process presents to the router,
     # with its password from a file (IR_PASSWORD_FILE) or the environment (IR_PASSWORD).
     user: str = ""
@@ -102,6 +107,10 @@ def zenoh_config(s: BusSettings) -> zenoh.Config:
     c.insert_json5("listen/endpoints", json.dumps(s.listen))
     c.insert_json5("scouting/multicast/enabled", json.dumps(s.multicast_scouting))
     c.insert_json5("transport/link/tx/lease", json.dumps(s.lease_ms))
+    shm = "transport/shared_memory/transport_optimization/"
+    c.insert_json5(shm + "enabled", json.dumps(s.shm_transport_bytes > 0))
+    if s.shm_transport_bytes > 0:
+        c.insert_json5(shm + "pool_size", json.dumps(s.shm_transport_bytes))
     if s.mode != "router":
         c.insert_json5("connect/timeout_ms", json.dumps(s.connect_timeout_ms))
     if s.user:
@@ -127,6 +136,8 @@ def payload_bytes(payload: zenoh.ZBytes) -> bytes:
 
 
 SHM_MIN_BYTES = 64 * 1024  # below this a shared-memory chunk saves nothing measurable
+# zenoh 1.10's own default for `shm_transport_bytes`: what "raw zenoh" baselines run with
+ZENOH_SHM_TRANSPORT_BYTES = 16 * 1024 * 1024
 
 
 class ShmWriter:

@@ -3,6 +3,9 @@ a full or disabled pool falls back to plain bytes."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -12,6 +15,7 @@ import zenoh
 from shared import codec
 from shared.bus import SHM_MIN_BYTES, ShmWriter, payload_bytes
 from shared.messages import CameraFrame
+from shared.procs import REPO
 
 
 def test_small_payloads_stay_plain_bytes():
@@ -91,3 +95,49 @@ def test_zenoh_buffers_still_need_a_copy_to_be_read():
     for buffer in (received, received.as_shm(), zenoh.ZBytes(p)):
         with pytest.raises(TypeError):
             memoryview(buffer)
+
+
+PUBLISH_THEN_EXIT = """
+import time
+from shared.bus import Bus
+from shared.messages import CameraFrame
+import numpy as np
+msg = CameraFrame(depth=np.ones((40, 64), np.float32), instances=np.zeros((40, 64), np.int32),
+                  intrinsics=(1.0, 1.0, 0.0, 0.0))
+with Bus() as bus:
+    for _ in range(100):
+        bus.publish("test/mid", msg)
+        time.sleep(0.01)
+"""
+
+
+def _shm_mappings() -> int:
+    with open("/proc/self/maps") as f:
+        return sum("/dev/shm" in line for line in f)
+
+
+def test_a_restarted_sender_leaves_no_shared_memory_behind_in_its_receiver(cluster):
+    """A receiver keeps each sender's zenoh shared-memory pool mapped for good, also after
+    the sender exits: with zenoh's own pool for mid-size payloads on (its default), every
+    restart of a service would cost each of its receivers 16 MB. Mid-size messages (20 KB,
+    like the objects and guidance) now go over the socket and nothing stays mapped."""
+    got: list[int] = []
+    with cluster.bus() as rx:
+        sub = rx.subscribe("test/mid", lambda _k, p: got.append(len(p)))
+        before = _shm_mappings()
+        for i in range(3):
+            n = len(got)
+            p = subprocess.run(
+                [sys.executable, "-c", PUBLISH_THEN_EXIT],
+                cwd=REPO,
+                env={**os.environ, **cluster.env()},
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+            assert p.returncode == 0, p.stderr
+            assert len(got) > n, f"sender {i} delivered nothing"
+        after = _shm_mappings()
+        sub.undeclare()
+    assert SHM_MIN_BYTES > got[0] > 16 * 1024  # above zenoh's 3 KB, below the pool's
+    assert after == before, f"{after - before} shared-memory mappings left by 3 exited senders"
