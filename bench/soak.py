@@ -39,14 +39,17 @@ WARMUP_S = 30.0  # a process's memory is judged from this age on
 MIN_LIFE_S = 90.0  # and only for processes that lived at least this long
 
 
-def rss_kb(pid: int) -> int | None:
+def rss_kb(pid: int) -> tuple[int, int] | None:
+    """(resident kB, of it shared memory kB): a receiver maps its senders' shared-memory
+    pools, which fill up to their size as it reads chunks from them; the rest is the
+    process's own memory, where a leak would show."""
     try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except OSError:
+        fields = dict(
+            line.split(":", 1) for line in Path(f"/proc/{pid}/status").read_text().splitlines()
+        )
+        return int(fields["VmRSS"].split()[0]), int(fields["RssShmem"].split()[0])
+    except (OSError, KeyError, ValueError):
         return None
-    return None
 
 
 class Backend:
@@ -188,7 +191,7 @@ class Soak:
                 if kb is None:
                     continue
                 born.setdefault((s, pid), now)
-                self.memory.setdefault((s, pid), []).append((now - born[(s, pid)], kb))
+                self.memory.setdefault((s, pid), []).append((now - born[(s, pid)], *kb))
 
     def _killer(self) -> None:
         while not self.stop.wait(self.kill_every):
@@ -251,20 +254,27 @@ class Soak:
         services = {}
         for s in SERVICES:
             restarts = self.b.restarts(s) - start_restarts[s]
-            growth = []
+            growth, private = [], []
             for (svc, _pid), samples in self.memory.items():
                 if svc != s or samples[-1][0] < MIN_LIFE_S:
                     continue
-                warm = next(kb for age, kb in samples if age >= WARMUP_S)
-                growth.append(samples[-1][1] / warm - 1.0)
+                warm = next(x for x in samples if x[0] >= WARMUP_S)
+                last = samples[-1]
+                growth.append(last[1] / warm[1] - 1.0)
+                private.append((last[1] - last[2]) / (warm[1] - warm[2]) - 1.0)
             services[s] = {
                 "kills": self.kills[s],
                 "restarts": restarts,
                 "unexpected_crashes": max(0, restarts - self.kills[s]),
                 "processes_judged": len(growth),
                 "rss_growth_max": max(growth) if growth else None,
+                "private_growth_max": max(private) if private else None,
                 "rss_mb_last": max(
                     (v[-1][1] / 1024 for (svc, _p), v in self.memory.items() if svc == s),
+                    default=None,
+                ),
+                "shm_mb_last": max(
+                    (v[-1][2] / 1024 for (svc, _p), v in self.memory.items() if svc == s),
                     default=None,
                 ),
             }
@@ -277,9 +287,10 @@ class Soak:
             "stack_failures": len(stack_failures),
             "services": services,
             "episode_results": episodes,
-            # per process: [age s, RSS kB] every 2 s, to tell warm-up from growth
+            # per process: [age s, RSS kB, of it shared memory kB] every 2 s, to tell
+            # warm-up from growth
             "memory_samples": {
-                f"{svc}/{pid}": [[round(a, 1), kb] for a, kb in v]
+                f"{svc}/{pid}": [[round(a, 1), kb, shm] for a, kb, shm in v]
                 for (svc, pid), v in self.memory.items()
             },
         }
@@ -297,6 +308,8 @@ def main() -> None:
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     kind = Containers if a.containers else Processes
+    # SIGTERM unwinds like Ctrl-C, so the stack this started is stopped with it
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     with kind(a.seed, a.out, a.max_steps) as backend:
         res = Soak(backend, a.minutes, a.kill_every, a.seed, a.rng).run()
     res["backend"] = "containers" if a.containers else "processes"
@@ -304,14 +317,26 @@ def main() -> None:
         f"\nsoak ({res['backend']}): {a.minutes:g} min, a random service killed every {a.kill_every:g} s"
     )
     print(
-        f"{'service':<11} {'kills':>5} {'restarts':>8} {'crashes':>7} {'judged':>6} {'rss growth':>10} {'rss MB':>7}"
+        f"{'service':<11} {'kills':>5} {'restarts':>8} {'crashes':>7} {'judged':>6} "
+        f"{'rss growth':>10} {'own growth':>10} {'rss MB':>7} {'shm MB':>7}"
     )
+
+    def pct(x: float | None) -> str:
+        return "-" if x is None else f"{100 * x:+.1f}%"
+
+    def mb(x: float | None) -> str:
+        return "-" if x is None else f"{x:.0f}"
+
     for s, v in res["services"].items():
-        g = "-" if v["rss_growth_max"] is None else f"{100 * v['rss_growth_max']:+.1f}%"
-        mb = "-" if v["rss_mb_last"] is None else f"{v['rss_mb_last']:.0f}"
         print(
-            f"{s:<11} {v['kills']:>5} {v['restarts']:>8} {v['unexpected_crashes']:>7} {v['processes_judged']:>6} {g:>10} {mb:>7}"
+            f"{s:<11} {v['kills']:>5} {v['restarts']:>8} {v['unexpected_crashes']:>7} "
+            f"{v['processes_judged']:>6} {pct(v['rss_growth_max']):>10} "
+            f"{pct(v['private_growth_max']):>10} {mb(v['rss_mb_last']):>7} {mb(v['shm_mb_last']):>7}"
         )
+    print(
+        "own = resident memory less the senders' shared-memory pools it maps (those fill up "
+        "to their size as chunks are read: bounded, not a leak)"
+    )
     print(
         f"episodes: {res['episodes']}, reached the goal: {res['successes']}, stack failures: "
         f"{res['stack_failures']} (the rest failed for the navigation reason listed above)"

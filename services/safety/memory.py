@@ -32,17 +32,23 @@ class _WorldFrames:
         if self._frames and stamp < self._frames[-1][0]:
             self._frames.clear()  # time went backwards (sim reset): old geometry is void
 
+    def _forget(self, stamp: float) -> None:
+        while self._frames and stamp - self._frames[0][0] > self.horizon_s:
+            self._frames.popleft()
+
     def _push(self, stamp: float, pose: tuple[float, float, float], *xy: np.ndarray) -> None:
-        """Store one frame's robot-frame point sets; too soon after the last kept: skipped."""
+        """Store one frame's robot-frame point sets; too soon after the last kept: skipped.
+        Frames past the horizon go here too, not only when recalled: a memory recalled only
+        now and then (the floor, for an escape) must not grow with every frame between."""
         self._reset_if_back(stamp)
+        self._forget(stamp)
         if self.horizon_s <= 0 or (self._frames and stamp - self._frames[-1][0] < self.min_gap_s):
             return
         self._frames.append((stamp, tuple(points_robot_to_world(p, pose) for p in xy)))
 
     def _recall(self, pose: tuple[float, float, float], stamp: float) -> list[np.ndarray]:
         """Each slot's points younger than the horizon, in the robot frame at `pose`."""
-        while self._frames and stamp - self._frames[0][0] > self.horizon_s:
-            self._frames.popleft()
+        self._forget(stamp)
         kept = [ps for t, ps in self._frames if t <= stamp]
         if not kept:
             return [np.zeros((0, 2)) for _ in range(self.slots)]

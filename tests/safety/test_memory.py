@@ -82,6 +82,24 @@ def test_floor_memory_registers_by_pose_keeps_frames_apart_and_forgets() -> None
     assert len(off) == 0
 
 
+def test_floor_memory_never_recalled_stays_within_its_horizon() -> None:
+    """The floor is recalled only when the robot plans an escape; between escapes (a whole
+    episode, a day of driving) it kept every frame it was given."""
+    from services.safety.memory import FloorMemory
+
+    mem = FloorMemory(horizon_s=20.0, min_gap_s=0.2)
+    pts = np.zeros((500, 2))
+    for k in range(3000):  # 10 minutes at 5 Hz, never recalled
+        mem.add(pts + k, pts, (0.0, 0.0, 0.0), stamp=1000.0 + 0.2 * k)
+    assert len(mem) <= 2 * len(pts) * (20.0 / 0.2 + 1)
+    fresh = FloorMemory(horizon_s=20.0, min_gap_s=0.2)
+    for k in range(2800, 3000):  # only the last 40 s of frames
+        fresh.add(pts + k, pts, (0.0, 0.0, 0.0), stamp=1000.0 + 0.2 * k)
+    now = 1000.0 + 0.2 * 2999
+    for a, b in zip(mem.recall((0, 0, 0), now), fresh.recall((0, 0, 0), now), strict=True):
+        assert np.array_equal(a, b)  # what is recalled is the same
+
+
 def test_remembered_floor_fills_only_what_the_frame_does_not_see() -> None:
     from shared.bev import FREE, INFLATED, UNKNOWN
 
