@@ -30,11 +30,11 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from bench.transport import SIZES, EchoLogic, frame  # noqa: E402
+from bench.transport import SIZES, ZENOH_SHM_TRANSPORT_BYTES, EchoLogic, frame  # noqa: E402
 from shared import bus as shared_bus  # noqa: E402
 from shared import codec, keys  # noqa: E402
 from shared import service as shared_service  # noqa: E402
-from shared.bus import ZENOH_SHM_TRANSPORT_BYTES, Bus, BusSettings  # noqa: E402
+from shared.bus import Bus, BusSettings  # noqa: E402
 from shared.messages import CameraFrame  # noqa: E402
 from shared.service import ServiceConfig, run_service  # noqa: E402
 

@@ -254,9 +254,10 @@ class Soak:
         services = {}
         for s in SERVICES:
             restarts = self.b.restarts(s) - start_restarts[s]
+            mine = [v for (svc, _pid), v in self.memory.items() if svc == s]
             growth, private = [], []
-            for (svc, _pid), samples in self.memory.items():
-                if svc != s or samples[-1][0] < MIN_LIFE_S:
+            for samples in mine:
+                if samples[-1][0] < MIN_LIFE_S:
                     continue
                 warm = next(x for x in samples if x[0] >= WARMUP_S)
                 last = samples[-1]
@@ -269,14 +270,8 @@ class Soak:
                 "processes_judged": len(growth),
                 "rss_growth_max": max(growth) if growth else None,
                 "private_growth_max": max(private) if private else None,
-                "rss_mb_last": max(
-                    (v[-1][1] / 1024 for (svc, _p), v in self.memory.items() if svc == s),
-                    default=None,
-                ),
-                "shm_mb_last": max(
-                    (v[-1][2] / 1024 for (svc, _p), v in self.memory.items() if svc == s),
-                    default=None,
-                ),
+                "rss_mb_last": max((v[-1][1] / 1024 for v in mine), default=None),
+                "shm_mb_last": max((v[-1][2] / 1024 for v in mine), default=None),
             }
         stack_failures = [e for e in episodes if e["reason"].startswith("stack")]
         return {

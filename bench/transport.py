@@ -46,7 +46,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from shared import codec, keys  # noqa: E402
-from shared.bus import ZENOH_SHM_TRANSPORT_BYTES, Bus, BusSettings, payload_bytes  # noqa: E402
+from shared.bus import Bus, BusSettings, payload_bytes  # noqa: E402
 from shared.messages import CameraFrame, IntentSelect  # noqa: E402
 from shared.service import Logic, ServiceConfig, run_service  # noqa: E402
 
@@ -70,6 +70,12 @@ class EchoLogic(Logic):
 
     def handle(self, key, msg, now):
         return [("bench/pong", msg)]
+
+
+# zenoh's own shared-memory pool per session as zenoh comes (BusSettings turns it off)
+ZENOH_SHM_TRANSPORT_BYTES: int = json.loads(
+    zenoh.Config().get_json("transport/shared_memory/transport_optimization/pool_size")
+)
 
 
 def zenoh_default(settings: BusSettings) -> BusSettings:

@@ -42,8 +42,6 @@ CI_NOTE = (
     "episodes did not vary, not that the value is certain."
 )
 
-# Grouping keys that are not plain row fields. The opposite sign is drawn per episode, so the
-# offset groups by magnitude; the noise alpha is not in EpisodeResult, the bench adds it.
 # estimated perception's settings in table order: (localiser, teach runs with back views)
 PERCEPTION_SETTINGS = (("gt", False), ("vlad", False), ("gt", True), ("vlad", True))
 
@@ -57,6 +55,8 @@ def _setting_label(setting: tuple[str, bool]) -> str:
     return {"gt": "GT-PR", "vlad": "VLAD-PR"}[place] + (", back views" if back else "")
 
 
+# Grouping keys that are not plain row fields. The opposite sign is drawn per episode, so the
+# offset groups by magnitude; the noise alpha is not in EpisodeResult, the bench adds it.
 DERIVED: dict[str, Callable[[dict], object]] = {
     "offset": lambda r: round(abs(float(r.get("heading_offset_deg", 0.0)))),
     "alpha": lambda r: None if r.get("noise_deg") is None else round(float(r["noise_deg"])),

@@ -136,8 +136,6 @@ def payload_bytes(payload: zenoh.ZBytes) -> bytes:
 
 
 SHM_MIN_BYTES = 64 * 1024  # below this a shared-memory chunk saves nothing measurable
-# zenoh 1.10's own default for `shm_transport_bytes`: what "raw zenoh" baselines run with
-ZENOH_SHM_TRANSPORT_BYTES = 16 * 1024 * 1024
 
 
 class ShmWriter:
