@@ -8,6 +8,7 @@ import json
 import logging
 import multiprocessing as mp
 import os
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -387,7 +388,9 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
 
 
 def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
-    """Run every job not yet in out_dir/results.jsonl; returns that file."""
+    """Run every job not yet in out_dir/results.jsonl; returns that file. Jobs that share a
+    run key (`Job.run_key`) run once and each gets its own row; in-process only, where a run
+    is deterministic (distributed runs are timed by the wall clock, so each runs)."""
     opts.out_dir.mkdir(parents=True, exist_ok=True)
     results = opts.out_dir / "results.jsonl"
     done = done_keys(results, opts)
@@ -396,6 +399,16 @@ def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
         print(
             f"bench: resuming, {len(jobs) - len(todo)} of {len(jobs)} episodes already in {results}"
         )
+    twins: dict[str, list[Job]] = {}  # run key -> the jobs that wait for that run's row
+    made: dict[str, dict] = {} if opts.distributed else _rows_by_run(results)
+    runs: list[Job] = []
+    for j in todo:
+        if opts.distributed:
+            runs.append(j)
+            continue
+        if j.run_key not in twins and j.run_key not in made:
+            runs.append(j)
+        twins.setdefault(j.run_key, []).append(j)
     t0 = time.time()
     with open(results, "a") as f, tqdm(total=len(todo), desc="episodes", unit="ep") as bar:
 
@@ -406,14 +419,53 @@ def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
             if "error" in row:
                 bar.write(f"bench: {row['key']} skipped: {row['error']}")
 
+        def finish(job: Job, row: dict) -> None:
+            for twin in twins.pop(job.run_key, [job]):
+                write(row if twin == job else twin.relabel(row))
+                if twin != job:
+                    _copy_trajectory(opts, row["key"], twin.key)
+
+        for key, row in made.items():  # resumed: rows already made answer their twins
+            for twin in twins.pop(key, []):
+                write(twin.relabel(row))
+                _copy_trajectory(opts, row["key"], twin.key)
         if opts.workers <= 1:
             _init_worker()
-            for j in todo:
-                write(run_job(j, opts))
+            for j in runs:
+                finish(j, run_job(j, opts))
         else:
             ctx = mp.get_context("spawn")  # no GL context or torch threads inherited by fork
             with ctx.Pool(opts.workers, initializer=_init_worker) as pool:
-                for row in pool.imap_unordered(_run_job_star, [(j, opts) for j in todo]):
-                    write(row)
-    print(f"bench: {len(todo)} episodes in {time.time() - t0:.0f} s -> {results}")
+                by_key = {j.key: j for j in runs}
+                for row in pool.imap_unordered(_run_job_star, [(j, opts) for j in runs]):
+                    finish(by_key[row["key"]], row)
+    print(
+        f"bench: {len(todo)} episodes ({len(runs)} run, the others repeat one of them) in "
+        f"{time.time() - t0:.0f} s -> {results}"
+    )
     return results
+
+
+def _rows_by_run(results: Path) -> dict[str, dict]:
+    """The rows already in `results` by run key (the first of each)."""
+    out: dict[str, dict] = {}
+    if not results.exists():
+        return out
+    for line in results.read_text().splitlines():
+        try:
+            row = json.loads(line)
+            exp, method, seed, task, index, offset, noise = row["key"].split("|")
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+            continue
+        out.setdefault(f"{method}|{seed}|{task}|{index}|{offset}|{noise}", row)
+    return out
+
+
+def _copy_trajectory(opts: BenchOptions, source_key: str, key: str) -> None:
+    """A repeated run's top-down picture under the repeating job's name too."""
+    if not opts.trajectories:
+        return
+    folder = opts.out_dir / "trajectories"
+    src = folder / f"{source_key.replace('|', '_')}.png"
+    if src.exists():
+        shutil.copyfile(src, folder / f"{key.replace('|', '_')}.png")

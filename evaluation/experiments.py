@@ -39,6 +39,27 @@ class Job:
             f"{self.heading_offset_deg:g}|{self.noise_deg:g}"
         )
 
+    @property
+    def run_key(self) -> str:
+        """What the episode's run depends on: jobs of other experiments with the same run key
+        drive the same method from the same start with the same intent, step for step (the
+        Opposite variant at 0 deg, intent noise at 0 deg and the ablation's full method are
+        the main experiment's Imitate episodes), so the benchmark runs them once."""
+        return (
+            f"{self.method}|{self.scene_seed}|{self.task}|{self.index}|"
+            f"{self.heading_offset_deg:g}|{self.noise_deg:g}"
+        )
+
+    def relabel(self, row: dict) -> dict:
+        """`row`, made by a job with this job's run key, as this job's row: its key, experiment
+        and labels, and `same_run_as` naming the row it repeats."""
+        out = dict(row, key=self.key, experiment=self.experiment, noise_deg=self.noise_deg)
+        if "episode_id" in row:  # error rows carry no episode
+            task = "opposite" if self.experiment == "opposite" else self.task
+            out |= {"task": task, "episode_id": f"{self.scene_seed}-{task}-{self.index}"}
+        out["same_run_as"] = row.get("same_run_as", row["key"])
+        return out
+
     def _rng(self) -> np.random.Generator:
         # seeded by the episode and the knob, not the method: every method sees the same draw
         tag = (
