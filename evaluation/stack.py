@@ -113,6 +113,9 @@ def service_configs(
         ),
         "safety": SafetyConfig(
             refine=method.refine,
+            # lock-step episodes of a method that does not refine read no grid (no operator
+            # drives, nobody watches the published one): not built, the same commands
+            build_bev=method.refine or not lockstep,
             path_fallback=opts.path_fallback,
             trapped=opts.trapped,
             escape_turns=ESCAPE_TURNS if opts.escape else 0.0,

@@ -41,6 +41,10 @@ class SafetyConfig(ServiceConfig):
     pose_source: Literal["frame", "odometry"] = "frame"
     # refinement
     refine: bool = True  # False: execute the raw waypoint (the paper's no-BEV ablation)
+    # without refinement the grid still stops teleoperation short of obstacles and is
+    # published for operators; False skips it (lock-step benchmark episodes, where neither
+    # happens; teleoperation then holds the robot still)
+    build_bev: bool = True
     # which of the controller's waypoints is executed (0: the nearest, -1: the farthest)
     waypoint_index: int = Field(-1, ge=-N_WAYPOINTS, lt=N_WAYPOINTS)
     min_distance: float = Field(0.4, gt=0)  # shorter refined waypoints trigger the side search
@@ -98,6 +102,8 @@ class SafetyConfig(ServiceConfig):
                 f"blind_radius={self.blind_radius} must be < min_distance={self.min_distance}: "
                 "otherwise the assumed-free blind zone alone makes every direction feasible"
             )
+        if not self.build_bev and self.refine:
+            raise ValueError("build_bev=False needs refine=False: the refinement reads the grid")
         if self.floor_tol >= self.robot_height:
             raise ValueError(
                 f"floor_tol={self.floor_tol} must be < robot_height={self.robot_height}"

@@ -124,21 +124,8 @@ class SafetyLogic(Logic):
             pose = msg.pose
             if self.odometry is not None:  # what was commanded since the last frame
                 pose = self.odometry.advance(msg.stamp, *self._previous)
-            remembered = self.memory.recall(pose, msg.stamp)
-            self.bev = self.builder.build(msg.depth, msg.intrinsics, msg.camera_height, remembered)
-            self.memory.add(self.bev.obstacle_xy, pose, msg.stamp)
-            if self.floor is not None:
-                st = self.floor.stride
-                free = self.bev.state[::st, ::st] == FREE
-                self.floor.add(
-                    np.stack(
-                        [self._cell_x[::st, ::st][free], self._cell_y[::st, ::st][free]], axis=1
-                    ),
-                    self.bev.obstacle_xy,
-                    pose,
-                    msg.stamp,
-                )
-                self._pose, self._pose_stamp = pose, msg.stamp
+            if self.cfg.build_bev:
+                self._grid(msg, pose)
             self._frame_at = now
             self._frame_seq = msg.seq
             # A camera without depth sends zeros: nothing seen means no free space, not the
@@ -171,6 +158,24 @@ class SafetyLogic(Logic):
             self._pending = None
             return [(keys.CMD, self._command(now))]
         return []
+
+    def _grid(self, msg: CameraFrame, pose: tuple[float, float, float] | None) -> None:
+        """The frame's BEV grid, with the obstacle and floor memories it reads and feeds."""
+        remembered = self.memory.recall(pose, msg.stamp)
+        self.bev = self.builder.build(msg.depth, msg.intrinsics, msg.camera_height, remembered)
+        self.memory.add(self.bev.obstacle_xy, pose, msg.stamp)
+        if self.floor is not None:
+            st = self.floor.stride
+            free = self.bev.state[::st, ::st] == FREE
+            self.floor.add(
+                np.stack(
+                    [self._cell_x[::st, ::st][free], self._cell_y[::st, ::st][free]], axis=1
+                ),
+                self.bev.obstacle_xy,
+                pose,
+                msg.stamp,
+            )
+            self._pose, self._pose_stamp = pose, msg.stamp
 
     def tick(self, now: float) -> Out:
         """Watchdog: while an input is stale, send a stop every tick (the base keeps braking)."""
@@ -209,7 +214,7 @@ class SafetyLogic(Logic):
         return self._depth_reason(now)
 
     def _depth_reason(self, now: float) -> str:
-        if self.bev is None or now - self._frame_at > self.cfg.depth_timeout_s:
+        if self._frame_at is None or now - self._frame_at > self.cfg.depth_timeout_s:
             return "stale_depth"
         if self._depth_missing:
             return "no_depth"
@@ -222,7 +227,7 @@ class SafetyLogic(Logic):
         """The operator's (v, w) through the same limits as the controller's: clamped to
         v_max / w_max, forward only (the camera does not see behind the robot), slowed or
         stopped by the arc check on the BEV; stale or missing depth stops."""
-        reason = self._depth_reason(now)
+        reason = self._depth_reason(now) or ("" if self.bev is not None else "no_grid")
         if reason:
             return self._stop(reason, now)
         w = float(np.clip(msg.w, -self.cfg.w_max, self.cfg.w_max))

@@ -146,6 +146,38 @@ def test_refine_off_executes_the_raw_waypoint_even_into_a_wall() -> None:
     assert cmd.refined_waypoint == (2.0, 0.0) and cmd.v == 0.5 and cmd.w == 0.0
 
 
+def test_without_refinement_the_grid_can_be_skipped_and_the_commands_stay_the_same() -> None:
+    # lock-step benchmark episodes of methods that do not refine build no grid: the commands
+    # must be those of a logic that builds one, the watchdog must still see stale and missing
+    # depth, and an operator (who needs the grid's arc check) is held still
+    with pytest.raises(ValueError, match="build_bev=False needs refine=False"):
+        SafetyConfig(build_bev=False)
+    built = SafetyLogic(SafetyConfig(refine=False))
+    skipped = SafetyLogic(SafetyConfig(refine=False, build_bev=False))
+    rng = np.random.default_rng(0)
+    for k in range(12):
+        t = 0.25 * k
+        boxes = [Box(0.6 + rng.random(), 1.0 + rng.random(), -5, 5)] if k % 3 else []
+        x, y = rng.uniform(-1.0, 2.0), rng.uniform(-1.0, 1.0)
+        pair = []
+        for logic in (built, skipped):
+            logic.handle(keys.FRAME, camera(boxes, k + 1, t), t)
+            pair.append(only_cmd(logic.handle(keys.WAYPOINTS, waypoints(x, y, k + 1, t), t)))
+        a, b = pair
+        assert (a.v, a.w, a.reason, a.stopped) == (b.v, b.w, b.reason, b.stopped)
+        assert a.bev is not None and b.bev is None
+    assert skipped.bev is None and len(skipped.memory) == 0
+    assert only_cmd(skipped.tick(3.0 + 1.0)).reason == "stale_waypoints"
+    dark = camera([], 13, 5.0)
+    dark.depth[:] = 0.0
+    skipped.handle(keys.FRAME, dark, 5.0)
+    cmd = only_cmd(skipped.handle(keys.WAYPOINTS, waypoints(1.0, 0.0, 13, 5.0), 5.0))
+    assert cmd.stopped and cmd.reason == "no_depth"
+    skipped.handle(keys.FRAME, camera([], 14, 5.25), 5.25)
+    cmd = only_cmd(skipped.handle(keys.TELEOP, VelocityCommand(v=0.3, w=0.0), 5.25))
+    assert cmd.stopped and cmd.reason == "no_grid"
+
+
 def test_turn_kept_on_the_spot_ends_after_one_full_turn() -> None:
     # The first waypoint is behind-left, every later one behind-right: the robot keeps its
     # first turn (left) on the spot, but after a full turn of 2 pi the side is chosen
