@@ -21,7 +21,7 @@ from evaluation.bench import BenchOptions, run_bench  # noqa: E402
 from evaluation.experiments import PAPER_EXPERIMENTS, jobs  # noqa: E402
 from shared.conventions import parse_seeds  # noqa: E402
 
-IGNORED = ("wall_s",)
+IGNORED = ("wall_s", "same_run_as")  # a shared run's row names the row it repeats
 # the committed reference rows were made before the safety layer's spin escape existed
 COMMITTED = {"escape": False}
 

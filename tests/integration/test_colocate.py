@@ -40,7 +40,11 @@ def test_colocated_services_drive_an_episode(tmp_path):
         assert COLOCATED in children and not children & set(TOGETHER), children
         stack.subscribe(keys.STATS_ALL, on_stats)
         stack.reset(SimReset(scene_seed=SEED, task="imitate", episode_index=0))
-        assert stack.wait_done(240), f"episode did not end; log:\n{log.read_text()[-3000:]}"
+        # the message tells a lost reset (no truth at all) from a robot that drove too slowly
+        assert stack.wait_done(240), (
+            f"episode did not end: {len(stack.truths)} truths, last {stack.last_truth()}; "
+            f"log:\n{log.read_text()[-3000:]}"
+        )
         done = stack.last_truth()
         time.sleep(2.5)  # two stats periods after the end: counters settle
         snapshot = dict(stats)
