@@ -14,16 +14,24 @@ from shared.service import Logic, ServiceConfig, ServiceCore
 class InProcess:
     """`publish(key, msg)` delivers to every logic subscribed to `key`, then everything they
     publish, breadth first (the order messages would arrive over one router). With
-    `wire=True` each delivery goes through the codec as it would on the bus."""
+    `wire=True` each delivery goes through the codec as it would on the bus. `log` keeps the
+    last `log_size` messages published, in order (None: every one; a benchmark episode's
+    frames alone are about 0.6 MB a step)."""
 
     def __init__(
-        self, logics: dict[str, Logic], cfg: ServiceConfig | None = None, wire: bool = False
+        self,
+        logics: dict[str, Logic],
+        cfg: ServiceConfig | None = None,
+        wire: bool = False,
+        log_size: int | None = 256,
     ) -> None:
+        if log_size is not None and log_size < 0:
+            raise ValueError(f"log_size={log_size}: must be >= 0 messages, or None for all")
         cfg = cfg or ServiceConfig(max_age_s=0)
         self.robot_id = cfg.bus.robot_id
         self.cores = {name: ServiceCore(name, cfg, logic) for name, logic in logics.items()}
         self.wire = wire
-        self.log: list[tuple[str, Message]] = []  # everything published, in order
+        self.log: deque[tuple[str, Message]] = deque(maxlen=log_size)
 
     def publish(
         self, key: str, msg: Message, now: float | None = None
