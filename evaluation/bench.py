@@ -17,7 +17,7 @@ from typing import get_args
 from tqdm import tqdm
 
 from evaluation import methods as method_registry
-from evaluation.experiments import Job
+from evaluation.experiments import Job, run_key
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, EscapeToward
 
 log = logging.getLogger("intentreact.bench")
@@ -454,10 +454,9 @@ def _rows_by_run(results: Path) -> dict[str, dict]:
     for line in results.read_text().splitlines():
         try:
             row = json.loads(line)
-            exp, method, seed, task, index, offset, noise = row["key"].split("|")
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+            out.setdefault(run_key(row["key"]), row)
+        except (json.JSONDecodeError, KeyError, TypeError, AttributeError, IndexError):
             continue
-        out.setdefault(f"{method}|{seed}|{task}|{index}|{offset}|{noise}", row)
     return out
 
 

@@ -45,10 +45,7 @@ class Job:
         drive the same method from the same start with the same intent, step for step (the
         Opposite variant at 0 deg, intent noise at 0 deg and the ablation's full method are
         the main experiment's Imitate episodes), so the benchmark runs them once."""
-        return (
-            f"{self.method}|{self.scene_seed}|{self.task}|{self.index}|"
-            f"{self.heading_offset_deg:g}|{self.noise_deg:g}"
-        )
+        return run_key(self.key)
 
     def relabel(self, row: dict) -> dict:
         """`row`, made by a job with this job's run key, as this job's row: its key, experiment
@@ -75,6 +72,11 @@ class Job:
         if self.experiment == "opposite":
             ep = opposite_episode(ep, sign * self.heading_offset_deg)
         return ep, bias
+
+
+def run_key(key: str) -> str:
+    """The run key of a job key (`Job.key`, as result rows carry it): all but the experiment."""
+    return key.split("|", 1)[1]
 
 
 def jobs(
