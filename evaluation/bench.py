@@ -244,7 +244,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
     if opts.trajectories:
         from evaluation.trajectory_plot import plot_trajectory
 
-        out = opts.out_dir / "trajectories" / f"{job.key.replace('|', '_')}.png"
+        out = _trajectory_png(opts, job.key)
         out.parent.mkdir(parents=True, exist_ok=True)
         plot_trajectory(w.scene_obj, ep, res, out)
     row = {"key": job.key, **res.row(), "noise_deg": job.noise_deg, **_regime(opts, method)}
@@ -399,16 +399,16 @@ def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
         print(
             f"bench: resuming, {len(jobs) - len(todo)} of {len(jobs)} episodes already in {results}"
         )
-    twins: dict[str, list[Job]] = {}  # run key -> the jobs that wait for that run's row
-    made: dict[str, dict] = {} if opts.distributed else _rows_by_run(results)
+    # distributed runs are timed by the wall clock: each job is its own group there
+    group = (lambda key: key) if opts.distributed else run_key
+    made = {} if opts.distributed else _rows_by_run(results)
+    waiting: dict[str, list[Job]] = {}  # group -> the jobs its row answers
     runs: list[Job] = []
     for j in todo:
-        if opts.distributed:
+        g = group(j.key)
+        if g not in waiting and g not in made:
             runs.append(j)
-            continue
-        if j.run_key not in twins and j.run_key not in made:
-            runs.append(j)
-        twins.setdefault(j.run_key, []).append(j)
+        waiting.setdefault(g, []).append(j)
     t0 = time.time()
     with open(results, "a") as f, tqdm(total=len(todo), desc="episodes", unit="ep") as bar:
 
@@ -419,26 +419,26 @@ def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
             if "error" in row:
                 bar.write(f"bench: {row['key']} skipped: {row['error']}")
 
-        def finish(job: Job, row: dict) -> None:
-            for twin in twins.pop(job.run_key, [job]):
-                write(row if twin == job else twin.relabel(row))
-                if twin != job:
-                    _copy_trajectory(opts, row["key"], twin.key)
+        def answer(row: dict) -> None:
+            """`row` for its own job and as each twin's row."""
+            for job in waiting.pop(group(row["key"]), []):
+                if job.key == row["key"]:
+                    write(row)
+                else:
+                    write(job.relabel(row))
+                    _copy_trajectory(opts, row["key"], job.key)
 
-        for key, row in made.items():  # resumed: rows already made answer their twins
-            for twin in twins.pop(key, []):
-                write(twin.relabel(row))
-                _copy_trajectory(opts, row["key"], twin.key)
+        for row in made.values():  # resumed: rows already made answer their new twins
+            answer(row)
         if opts.workers <= 1:
             _init_worker()
             for j in runs:
-                finish(j, run_job(j, opts))
+                answer(run_job(j, opts))
         else:
             ctx = mp.get_context("spawn")  # no GL context or torch threads inherited by fork
             with ctx.Pool(opts.workers, initializer=_init_worker) as pool:
-                by_key = {j.key: j for j in runs}
                 for row in pool.imap_unordered(_run_job_star, [(j, opts) for j in runs]):
-                    finish(by_key[row["key"]], row)
+                    answer(row)
     print(
         f"bench: {len(todo)} episodes ({len(runs)} run, the others repeat one of them) in "
         f"{time.time() - t0:.0f} s -> {results}"
@@ -460,11 +460,12 @@ def _rows_by_run(results: Path) -> dict[str, dict]:
     return out
 
 
+def _trajectory_png(opts: BenchOptions, key: str) -> Path:
+    return opts.out_dir / "trajectories" / f"{key.replace('|', '_')}.png"
+
+
 def _copy_trajectory(opts: BenchOptions, source_key: str, key: str) -> None:
     """A repeated run's top-down picture under the repeating job's name too."""
-    if not opts.trajectories:
-        return
-    folder = opts.out_dir / "trajectories"
-    src = folder / f"{source_key.replace('|', '_')}.png"
-    if src.exists():
-        shutil.copyfile(src, folder / f"{key.replace('|', '_')}.png")
+    src = _trajectory_png(opts, source_key)
+    if opts.trajectories and src.exists():
+        shutil.copyfile(src, _trajectory_png(opts, key))
