@@ -6,7 +6,13 @@ from pathlib import Path
 
 import typer
 
-from evaluation.experiments import EXPERIMENTS, PAPER_EXPERIMENTS, jobs
+from evaluation.experiments import (
+    BENCH_EPISODES,
+    EXPERIMENTS,
+    PAPER_EXPERIMENTS,
+    jobs,
+    parse_episodes,
+)
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD
 from shared.conventions import EVAL_SEED_START, parse_seeds
 
@@ -22,8 +28,10 @@ def bench(
         "", help="comma list to restrict methods (default: each experiment's own)"
     ),
     out: Path = typer.Option(Path("runs/bench"), help="results.jsonl, tables.md and plots go here"),
-    episodes: int = typer.Option(
-        3, min=1, help="episodes per scene and task (the paper: 3; the committed 36-scene run: 1)"
+    episodes: str = typer.Option(
+        BENCH_EPISODES,
+        help="episodes per scene and task: one count for every experiment (the paper: 3) or "
+        "a count and per-experiment ones, e.g. 3,noise=1,ablation=1",
     ),
     workers: int = typer.Option(2, min=1, help="worker processes"),
     max_steps: int = typer.Option(300, min=1),
@@ -101,7 +109,10 @@ def bench(
         )
     exps = tuple(e.strip() for e in experiments.split(",") if e.strip())
     meth = tuple(m.strip() for m in methods.split(",") if m.strip()) or None
-    todo = jobs(exps, seed_list, meth, episodes)
+    try:
+        todo = jobs(exps, seed_list, meth, parse_episodes(episodes))
+    except ValueError as e:
+        raise typer.BadParameter(str(e), param_hint="--episodes") from e
     if not todo:
         raise typer.BadParameter(f"no episodes: methods {meth} are in none of {exps}")
     try:

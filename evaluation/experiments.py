@@ -20,6 +20,9 @@ ABLATION_METHODS = ("base", "+intent", "+bev", "intentreact", "sign", "concat", 
 CONTACT_METHODS = ("tango+bev",)
 PAPER_EXPERIMENTS = ("main", "opposite", "noise", "ablation")  # the bench's default
 EXPERIMENTS = (*PAPER_EXPERIMENTS, "contact")
+# the bench's default episodes per scene and task: the paper's 3 for main and Opposite (108
+# per cell over the 36 evaluation scenes), 1 for the intent-noise sweep and the ablation (36)
+BENCH_EPISODES = "3,noise=1,ablation=1"
 
 
 @dataclass(frozen=True)
@@ -79,20 +82,50 @@ def run_key(key: str) -> str:
     return key.split("|", 1)[1]
 
 
+def parse_episodes(spec: str) -> dict[str, int]:
+    """`--episodes`: a count for every experiment (`3`), or a count and per-experiment ones
+    (`3,noise=1,ablation=1`); returns {experiment: count}, with "*" for the others."""
+    out: dict[str, int] = {}
+    for part in (p.strip() for p in spec.split(",")):
+        name, _, count = part.rpartition("=")
+        name = name.strip() or "*"
+        if name != "*" and name not in EXPERIMENTS:
+            raise ValueError(
+                f"unknown experiment {name!r} in episodes {spec!r}; choose from {EXPERIMENTS}"
+            )
+        if name in out:
+            raise ValueError(f"episodes {spec!r} names {name!r} twice")
+        try:
+            out[name] = int(count)
+        except ValueError:
+            raise ValueError(
+                f"episodes {spec!r}: {count.strip()!r} is not a whole number"
+            ) from None
+    if "*" not in out:
+        raise ValueError(
+            f"episodes {spec!r} gives no count for the other experiments; e.g. 3,{spec}"
+        )
+    return out
+
+
 def jobs(
     experiments: tuple[str, ...],
     seeds: list[int],
     methods: tuple[str, ...] | None = None,
-    episodes: int = 1,
+    episodes: int | dict[str, int] = 1,
 ) -> list[Job]:
     """Every job of the named experiments over `seeds`, `episodes` per scene and task (the
-    paper runs 3); `methods` filters (smoke runs)."""
-    if episodes < 1:
-        raise ValueError(f"episodes per scene must be >= 1, got {episodes}")
+    paper runs 3), one count for all or {experiment: count} with "*" for the rest
+    (`parse_episodes`); `methods` filters (smoke runs)."""
+    per = {"*": episodes} if isinstance(episodes, int) else episodes
+    counts = {exp: per.get(exp, per.get("*", 1)) for exp in experiments}
+    for exp, n in counts.items():
+        if n < 1:
+            raise ValueError(f"episodes per scene must be >= 1, got {n} for {exp}")
     out: list[Job] = []
     for seed in seeds:
         for exp in experiments:
-            out += _jobs_of(exp, seed, episodes)
+            out += _jobs_of(exp, seed, counts[exp])
     if methods:
         out = [j for j in out if j.method in methods]
     return out

@@ -7,7 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from evaluation.experiments import MAIN_METHODS, MAIN_TASKS, Job, jobs
+from evaluation.experiments import (
+    BENCH_EPISODES,
+    MAIN_METHODS,
+    MAIN_TASKS,
+    Job,
+    jobs,
+    parse_episodes,
+)
 from services.sim.episodes import Episode, opposite_episode
 
 
@@ -19,6 +26,29 @@ def test_three_episodes_per_scene_and_task():
     assert jobs(("main",), [100000]) == [j for j in main if j.index == 0 and j.scene_seed == 100000]
     with pytest.raises(ValueError, match="episodes per scene must be >= 1, got 0"):
         jobs(("main",), [100000], episodes=0)
+
+
+def test_episodes_per_experiment():
+    # the bench's default: 3 for main and Opposite, 1 for the noise sweep and the ablation
+    per = parse_episodes(BENCH_EPISODES)
+    assert per == {"*": 3, "noise": 1, "ablation": 1}
+    todo = jobs(("main", "opposite", "noise", "ablation"), [100000], episodes=per)
+    indices = {e: {j.index for j in todo if j.experiment == e} for e in ("main", "opposite")}
+    assert indices == {"main": {0, 1, 2}, "opposite": {0, 1, 2}}
+    assert {j.index for j in todo if j.experiment in ("noise", "ablation")} == {0}
+    assert jobs(("main",), [100000], episodes=parse_episodes("2")) == jobs(
+        ("main",), [100000], episodes=2
+    )
+    for bad, says in [
+        ("3,nois=1", "unknown experiment 'nois'"),
+        ("3,noise=x", "'x' is not a whole number"),
+        ("noise=1", "no count for the other experiments; e.g. 3,noise=1"),
+        ("3,noise=1,noise=2", "names 'noise' twice"),
+    ]:
+        with pytest.raises(ValueError, match=says):
+            parse_episodes(bad)
+    with pytest.raises(ValueError, match="got 0 for noise"):
+        jobs(("noise",), [100000], episodes=parse_episodes("3,noise=0"))
 
 
 def test_opposite_variant_turns_only_the_start_heading():
