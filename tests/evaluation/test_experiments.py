@@ -75,3 +75,15 @@ def test_contact_experiment_runs_tango_through_the_bev_on_the_main_episodes():
     assert m.controller == "tango" and m.refine and m.weights is None
     # the bench's default runs the paper's experiments only
     assert "contact" in EXPERIMENTS and "contact" not in PAPER_EXPERIMENTS
+
+
+def test_bench_refuses_a_bad_episode_count_before_running_anything(tmp_path):
+    from typer.testing import CliRunner
+
+    from intentreact.cli import build_app
+
+    out = tmp_path / "bench"
+    args = ["bench", "--seeds", "100000", "--out", str(out), "--episodes"]
+    res = CliRunner().invoke(build_app(), [*args, "3,nosie=1"])
+    assert res.exit_code == 2 and "unknown experiment 'nosie'" in res.output
+    assert not out.exists()
