@@ -168,9 +168,7 @@ class SafetyLogic(Logic):
             st = self.floor.stride
             free = self.bev.state[::st, ::st] == FREE
             self.floor.add(
-                np.stack(
-                    [self._cell_x[::st, ::st][free], self._cell_y[::st, ::st][free]], axis=1
-                ),
+                np.stack([self._cell_x[::st, ::st][free], self._cell_y[::st, ::st][free]], axis=1),
                 self.bev.obstacle_xy,
                 pose,
                 msg.stamp,
