@@ -225,6 +225,11 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
             goal,
             stack_opts,
             model=w.model(weights) if weights else None,
+            controller=(
+                method_registry.ExpertController(geo, base.goal_object)
+                if method.controller == "expert"
+                else None
+            ),
         )
         res = run_episode(
             ep,
@@ -391,6 +396,14 @@ def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
     """Run every job not yet in out_dir/results.jsonl; returns that file. Jobs that share a
     run key (`Job.run_key`) run once and each gets its own row; in-process only, where a run
     is deterministic (distributed runs are timed by the wall clock, so each runs)."""
+    expert = sorted(
+        {j.method for j in jobs if method_registry.get(j.method).controller == "expert"}
+    )
+    if expert and (opts.distributed or opts.perception != "gt"):
+        raise ValueError(
+            f"methods {expert} (the geodesic-expert bound) run in-process with GT perception "
+            "only: they read the simulator's geodesic and the true pose"
+        )
     opts.out_dir.mkdir(parents=True, exist_ok=True)
     results = opts.out_dir / "results.jsonl"
     done = done_keys(results, opts)

@@ -137,7 +137,10 @@ def bench(
         )
     except ValueError as e:
         raise typer.BadParameter(str(e)) from e
-    results = run_bench(todo, opts)
+    try:
+        results = run_bench(todo, opts)
+    except ValueError as e:
+        raise typer.BadParameter(str(e)) from e
     from evaluation import report
 
     rows = report.load_rows(results)

@@ -18,8 +18,12 @@ ABLATION_METHODS = ("base", "+intent", "+bev", "intentreact", "sign", "concat", 
 # beside the paper's: TANGO's waypoints through the safety layer that keeps IntentReact off
 # the walls, on the main tasks' episodes (how much of TANGO's lead is sliding along them)
 CONTACT_METHODS = ("tango+bev",)
+# a bound beside them: the geodesic expert's waypoints (what the networks imitate), raw and
+# through the same safety layer, on the main tasks' episodes
+BOUND_METHODS = ("expert", "expert+bev")
 PAPER_EXPERIMENTS = ("main", "opposite", "noise", "ablation")  # the bench's default
-EXPERIMENTS = (*PAPER_EXPERIMENTS, "contact")
+EXPERIMENTS = (*PAPER_EXPERIMENTS, "contact", "bound")
+BESIDE_MAIN = {"contact": CONTACT_METHODS, "bound": BOUND_METHODS}  # on the main episodes
 # the bench's default episodes per scene and task: the paper's 3 for main and Opposite (108
 # per cell over the 36 evaluation scenes), 1 for the intent-noise sweep and the ablation (36)
 BENCH_EPISODES = "3,noise=1,ablation=1"
@@ -134,8 +138,8 @@ def jobs(
 def _jobs_of(exp: str, seed: int, episodes: int) -> list[Job]:
     out: list[Job] = []
     for i in range(episodes):
-        if exp in ("main", "contact"):  # the same episodes, other methods
-            methods = MAIN_METHODS if exp == "main" else CONTACT_METHODS
+        if exp == "main" or exp in BESIDE_MAIN:  # the same episodes, other methods
+            methods = MAIN_METHODS if exp == "main" else BESIDE_MAIN[exp]
             out += [Job(exp, m, seed, t, i) for t in MAIN_TASKS for m in methods]
         elif exp == "opposite":
             out += [

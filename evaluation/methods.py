@@ -6,7 +6,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from services.controller.config import WEIGHTS_DIR
+from services.sim.expert import expert_labels, goal_field
+from services.sim.geodesic import Geodesic
+from shared.messages import CameraFrame, Guidance
 
 WEIGHTS = WEIGHTS_DIR
 
@@ -14,7 +19,7 @@ WEIGHTS = WEIGHTS_DIR
 @dataclass(frozen=True)
 class Method:
     name: str
-    controller: str  # "network" | "robohop" | "tango"
+    controller: str  # "network" | "robohop" | "tango" | "expert" (an evaluation bound)
     weights: str | None = None  # file under weights/
     refine: bool = False  # feasibility-aware waypoint refinement (paper §III-D)
 
@@ -51,8 +56,30 @@ METHODS: dict[str, Method] = {
         # TANGO kept off the walls: its waypoints refined on the BEV, with the spin escape
         # (which heads for the most open direction: TANGO carries no intent)
         Method("tango+bev", "tango", refine=True),
+        # a bound, not a method: the geodesic expert's waypoints from the true pose (what the
+        # networks are trained to imitate), executed as they are or through the safety layer
+        Method("expert", "expert"),
+        Method("expert+bev", "expert", refine=True),
     ]
 }
+
+
+class ExpertController:
+    """The controller's waypoint method for the `expert` bound: the training labels' geodesic
+    expert at the pose the frame reports (the simulator's true pose in GT perception). It
+    reads the simulator's geodesic distance field, which no robot has; evaluation only. The
+    planner's intent is passed on (the safety layer's escape heads along it)."""
+
+    name, uses_intent, needs_frames = "expert", True, False
+
+    def __init__(self, geo: Geodesic, goal_object: int) -> None:
+        self.geo = geo
+        self.field = goal_field(geo, goal_object)
+
+    def waypoints(
+        self, g: Guidance, intent: tuple[float, float], frame: CameraFrame | None
+    ) -> np.ndarray:
+        return expert_labels(self.geo, self.field, np.asarray(g.pose, np.float64))
 
 
 def get(name: str) -> Method:

@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from evaluation.experiments import (  # noqa: E402
     ABLATION_METHODS,
+    BOUND_METHODS,
     CONTACT_METHODS,
     MAIN_METHODS,
     MAIN_TASKS,
@@ -430,7 +431,8 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
             + [_num(sum(contacts) / len(contacts)) if contacts else DASH]
         )
     md += _table(["Method", "Steps", "SR (%)", "SPL", "SSPL", "Contacts"], body)
-    md += _contact_free_section(rows)
+    md += _beside_main_section(rows, "contact")
+    md += _beside_main_section(rows, "bound")
     if estimated:
         md += ["", "## Learned perception (the paper's second table)", ""]
         md += learned_perception_table(everything)
@@ -441,20 +443,40 @@ def write_tables(rows: list[dict], out_md: str | Path, intersect: bool = False) 
     return out
 
 
-def _contact_free_section(rows: list[dict]) -> list[str]:
-    """The contact experiment beside the main one: TANGO, TANGO through the BEV refinement and
-    IntentReact per task, and IntentReact − each TANGO over the same episodes (none without
-    contact rows)."""
-    # the contact rows are the main experiment's episodes: pair them under its name
-    free = [r | {"experiment": "main"} for r in rows if r["experiment"] == "contact"]
-    if not free:
+BESIDE_MAIN_TEXT = {
+    "contact": (
+        "Contact-free TANGO",
+        ("tango", *CONTACT_METHODS),
+        "TANGO's waypoints through the safety layer that keeps IntentReact off the walls "
+        "(BEV refinement and spin escape; the escape heads for the most open direction, TANGO "
+        "carries no intent), on the main experiment's episodes.",
+    ),
+    "bound": (
+        "The geodesic expert as a bound",
+        BOUND_METHODS,
+        "Not a method: the waypoints the networks are trained to imitate (the geodesic "
+        "expert's, from the simulator's distance field at the true pose), executed as they are "
+        "(`expert`) and through IntentReact's safety layer with the planner's intent for the "
+        "escape (`expert+bev`), on the main experiment's episodes. What a perfect waypoint "
+        "network would score with each way of driving.",
+    ),
+}
+
+
+def _beside_main_section(rows: list[dict], experiment: str) -> list[str]:
+    """An experiment run on the main experiment's episodes (contact, bound): its methods
+    beside TANGO and IntentReact per task, and IntentReact − each over the same episodes
+    (nothing without its rows)."""
+    title, compared, text = BESIDE_MAIN_TEXT[experiment]
+    # its rows are the main experiment's episodes: pair them under that name
+    extra = [r | {"experiment": "main"} for r in rows if r["experiment"] == experiment]
+    if not extra:
         return []
     main = [r for r in rows if r["experiment"] == "main"]
-    shown = [
-        m for m in ("tango", *CONTACT_METHODS, OURS) if any(r["method"] == m for r in main + free)
-    ]
-    cells = summarize_rows(main + free, ("method", "task"))
-    rates = contact_rates(main + free)
+    order = dict.fromkeys(("tango", *compared, OURS))
+    shown = [m for m in order if any(r["method"] == m for r in main + extra)]
+    cells = summarize_rows(main + extra, ("method", "task"))
+    rates = contact_rates(main + extra)
     header = ["Method"] + [TASK_TITLES[t] for t in MAIN_TASKS]
     body = []
     for m in shown:
@@ -469,18 +491,16 @@ def _contact_free_section(rows: list[dict]) -> list[str]:
         body.append(row)
     md = [
         "",
-        "## Contact-free TANGO (experiment `contact`)",
+        f"## {title} (experiment `{experiment}`)",
         "",
-        "TANGO's waypoints through the safety layer that keeps IntentReact off the walls "
-        "(BEV refinement and spin escape; the escape heads for the most open direction, TANGO "
-        "carries no intent), on the main experiment's episodes. Cells: SR / SPL / SSPL (%) · "
-        "mean steps of successes · episodes with any contact. " + _n_line(cells.values()),
+        text + " Cells: SR / SPL / SSPL (%) · mean steps of successes · episodes with any "
+        "contact. " + _n_line(cells.values()),
         "",
     ]
     md += _table(header, body)
-    groups = group_rows(main + free, ("method", "task"))
+    groups = group_rows(main + extra, ("method", "task"))
     diffs = []
-    for b in ("tango", *CONTACT_METHODS):
+    for b in compared:
         for t in MAIN_TASKS:
             ours, theirs = groups.get((OURS, t)), groups.get((b, t))
             if not ours or not theirs:
@@ -495,11 +515,11 @@ def _contact_free_section(rows: list[dict]) -> list[str]:
     if diffs:
         md += [
             "",
-            f"Paired {OURS} − TANGO over the common episodes, in points; * = the 95% "
+            f"Paired {OURS} − each over the common episodes, in points; * = the 95% "
             "interval excludes 0.",
             "",
         ]
-        md += _table(["", "baseline", "N", "Δ SR [95%]", "Δ SPL [95%]"], diffs)
+        md += _table(["", "against", "N", "Δ SR [95%]", "Δ SPL [95%]"], diffs)
     return md
 
 

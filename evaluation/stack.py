@@ -105,7 +105,8 @@ def service_configs(
             **common,
         ),
         "controller": ControllerConfig(
-            method=method.controller,
+            # the expert bound's controller is built by the caller; its config is the default's
+            method="network" if method.controller == "expert" else method.controller,
             weights=_weights(method, opts),
             threads=opts.threads,
             **hold,
@@ -140,13 +141,19 @@ def build_stack(
     opts: StackOptions = StackOptions(),
     wire: bool = False,
     model=None,
+    controller=None,
 ) -> InProcess:
-    """`model`: the already loaded network of `method` (workers load each weights file once)."""
+    """`model`: the already loaded network of `method` (workers load each weights file once);
+    `controller`: the waypoint method of an `expert` bound (evaluation.methods)."""
     cfgs = service_configs(method, map_path, goal_object, opts)
+    if method.controller == "expert" and controller is None:
+        raise ValueError(
+            f"method {method.name!r} needs its expert controller (the scene's geodesic)"
+        )
     logics = {
         "perception": logic_for(cfgs["perception"]),
         "planner": PlannerLogic(cfgs["planner"]),
-        "controller": ControllerLogic(cfgs["controller"], model=model),
+        "controller": ControllerLogic(cfgs["controller"], model=model, method=controller),
         "safety": SafetyLogic(cfgs["safety"]),
     }
     return InProcess(logics, ServiceConfig(max_age_s=0.0), wire=wire)

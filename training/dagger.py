@@ -5,7 +5,7 @@ Round 0 is the expert data of training.data and the staged training of training.
 round r >= 1 rolls the current IntentReact controller out WITH the safety layer, in lock-step
 through the services' own logic (evaluation.stack / evaluation.episode), on training scenes;
 records every visited state (the Guidance the controller saw, the intent it used, the true
-pose); labels it with the geodesic expert from that pose (training.data.expert_labels, as the
+pose); labels it with the geodesic expert from that pose (services.sim.expert.expert_labels, as the
 round-0 data); writes the states as shards next to the round-0 data
 (`dagger{r}-scene{seed}.npz`); and fine-tunes from the previous weights on everything so far.
 
@@ -29,8 +29,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from services.sim.expert import expert_labels, goal_field
 from shared.mapfile import replacing
-from training.data import DataConfig, data_config, expert_labels, goal_field, pack_rows
+from training.data import DataConfig, data_config, pack_rows
 from training.dataset import Samples, TensorData, concat, load_dir, load_shard, save_shard
 
 ROLLOUT_TASKS = ("imitate", "alt_goal", "shortcut", "reverse", "opposite")

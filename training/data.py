@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from shared.conventions import MAP_SUFFIX, N_WAYPOINTS, WAYPOINT_SPACING
+from services.sim.expert import expert_labels, goal_field
+from shared.conventions import MAP_SUFFIX
 from training.dataset import STATE_KINDS, Samples, concat, pack_with_ids, save_shard
-from training.labels import descend, waypoint_labels
 
 SAMPLED_KINDS = STATE_KINDS[:4]  # route, doorway, near_wall, facing_away
 # tasks whose teach route differs (opposite re-uses imitate's route with a turned start heading;
@@ -291,18 +291,6 @@ def scene_samples(seed: int, cfg: DataConfig) -> Samples:
     if not parts:
         raise RuntimeError(f"scene {seed}: no usable route ({'; '.join(skipped)})")
     return concat(parts)
-
-
-def expert_labels(geo, field_nodes: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """(10, 4) expert waypoints from `pose` down the goal's distance field (per graph node)."""
-    path = descend(geo, field_nodes, pose[:2], max_length=N_WAYPOINTS * WAYPOINT_SPACING + 0.6)
-    return waypoint_labels(path, pose)
-
-
-def goal_field(geo, goal_object: int) -> np.ndarray:
-    """The goal object's geodesic distance per graph node (what `descend` walks down)."""
-    grid = geo.object_distance_field(goal_object)
-    return grid[geo.cells[:, 0], geo.cells[:, 1]]
 
 
 def route_samples(

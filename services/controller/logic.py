@@ -27,16 +27,23 @@ SEARCH_WAYPOINT = np.array([0.0, 0.5, 0.0, 1.0], np.float32)
 class ControllerLogic(Logic):
     outputs = {keys.WAYPOINTS: Waypoints}
 
-    def __init__(self, cfg: ControllerConfig, model: WaypointNet | None = None) -> None:
+    def __init__(
+        self,
+        cfg: ControllerConfig,
+        model: WaypointNet | None = None,
+        method: Method | None = None,
+    ) -> None:
+        """`model`: an already loaded network; `method`: an already built waypoint method
+        (the evaluation's geodesic-expert bound), used instead of the configured one."""
         self.cfg = cfg
         torch.set_num_threads(cfg.threads)
-        self.method: Method = (
-            NetworkMethod(model) if model is not None else REGISTRY[cfg.method](cfg)
-        )
+        if method is None:
+            method = NetworkMethod(model) if model is not None else REGISTRY[cfg.method](cfg)
+        self.method = method
         log.info(
             "service=controller method=%s weights=%s",
             self.method.name,
-            cfg.weights if cfg.method == "network" else "-",
+            cfg.weights if isinstance(method, NetworkMethod) else "-",
         )
         self.selector = IntentSelector(
             selected=cfg.default_source, hold_planner=cfg.hold_planner_intent

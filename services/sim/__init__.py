@@ -21,6 +21,9 @@ Public API (import from the named module):
                             .distance_to_object(xy, object_id), .object_distance_field(id),
                             .path(a_xy, b_xy) -> (N, 2), .path_to_object(a_xy, id) -> (N, 2),
                             .free (inflated free mask on .occupancy's grid); path_length(xy)
+    services.sim.expert:    goal_field(geo, object_id), expert_labels(geo, field, pose) -> (10, 4)
+                            robot-frame waypoints down the goal's geodesic field (the training
+                            labels; the evaluation's `bound`)
     services.sim.episodes:  TASKS, Episode, make_episodes(seed, task, n, geodesic=None)
                             -> list[Episode]; raises EpisodeError saying why
     services.sim.traversal: Traversal, render_traversal(sim, route), save_traversal(path, t),

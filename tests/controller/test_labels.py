@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
+from services.sim.expert import waypoint_labels
 from shared.conventions import parse_seeds, training_seeds
 from training.data import DataConfig, scene_samples
-from training.labels import waypoint_labels
 
 
 def test_straight_path_ahead_gives_0p2m_spaced_waypoints():

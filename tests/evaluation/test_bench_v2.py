@@ -49,6 +49,37 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
     assert len(building) >= 5, "wall segments / doors / frames should be map nodes in version 2"
 
 
+def test_the_geodesic_expert_bound_drives_to_the_goal(worker, tmp_path, monkeypatch):
+    """The `bound` experiment's controller is the training labels' expert at the true pose:
+    through the safety layer it reaches the goal without a contact step; executed raw (the
+    control law toward the 2 m waypoint, as the unrefined methods) it gets nearer the goal
+    along a path no longer than the shortest (it cuts corners into what it touches)."""
+    monkeypatch.setattr("evaluation.bench._W", worker)
+    opts = BenchOptions(out_dir=tmp_path, scene_version=2)
+    raw, safe = (run_job(Job("bound", m, SEED, "imitate"), opts) for m in ("expert", "expert+bev"))
+    for r in (raw, safe):
+        assert "error" not in r and "weights" not in r, r
+    assert safe["success"] and safe["collisions"] == 0 and safe["escape"] is True, safe
+    assert raw["final_distance"] < 0.5 * raw["initial_distance"], raw
+    assert raw["travelled"] <= raw["shortest"] and raw["collisions"] > 0, raw
+
+
+def test_an_expert_bound_without_its_controller_is_refused(tmp_path):
+    from evaluation.bench import run_bench
+    from evaluation.methods import get
+    from evaluation.stack import build_stack
+
+    with pytest.raises(ValueError, match="expert\\+bev.*expert controller"):
+        build_stack(get("expert+bev"), tmp_path / "none.irmap", 3)
+    # nor where its controller cannot be handed over or the pose is not the true one
+    job = [Job("bound", "expert+bev", SEED, "imitate")]
+    for bad in ({"distributed": True}, {"perception": "estimated"}):
+        opts = BenchOptions(out_dir=tmp_path / "out", scene_version=2, **bad)
+        with pytest.raises(ValueError, match="expert\\+bev.*in-process with GT perception"):
+            run_bench(job, opts)
+    assert not (tmp_path / "out").exists()  # refused before anything ran
+
+
 def test_results_of_another_regime_are_not_resumed(tmp_path):
     results = tmp_path / "results.jsonl"
     results.write_text(json.dumps({"key": "a", "scene_version": 2, "localize": "position"}) + "\n")

@@ -77,6 +77,21 @@ def test_contact_experiment_runs_tango_through_the_bev_on_the_main_episodes():
     assert "contact" in EXPERIMENTS and "contact" not in PAPER_EXPERIMENTS
 
 
+def test_bound_experiment_runs_the_geodesic_expert_on_the_main_episodes():
+    from evaluation.experiments import BOUND_METHODS, EXPERIMENTS, PAPER_EXPERIMENTS
+    from evaluation.methods import get
+
+    bound = jobs(("bound",), [100000], episodes=3)
+    main = jobs(("main",), [100000], episodes=3)
+    assert {j.method for j in bound} == set(BOUND_METHODS) == {"expert", "expert+bev"}
+    assert {(j.task, j.index) for j in bound} == {(j.task, j.index) for j in main}
+    assert len(bound) == 2 * len(main) // len({j.method for j in main})
+    raw, safe = get("expert"), get("expert+bev")
+    assert raw.controller == safe.controller == "expert" and raw.weights is None
+    assert safe.refine and not raw.refine
+    assert "bound" in EXPERIMENTS and "bound" not in PAPER_EXPERIMENTS
+
+
 def test_bench_refuses_a_bad_episode_count_before_running_anything(tmp_path):
     from typer.testing import CliRunner
 

@@ -389,3 +389,27 @@ def test_contact_free_section_pairs_tango_through_the_bev_with_the_main_episodes
     # without contact rows there is no such section
     plain = write_tables([r for r in rows if r["experiment"] == "main"], tmp_path / "p.md")
     assert "Contact-free" not in plain.read_text()
+
+
+def test_bound_section_pairs_intentreact_with_the_expert_on_the_main_episodes(tmp_path):
+    outcomes = {  # method -> (experiment, success per episode)
+        "intentreact": ("main", (True, False, False)),
+        "tango": ("main", (True, True, False)),
+        "expert": ("bound", (True, True, True)),
+        "expert+bev": ("bound", (True, True, False)),
+    }
+    rows = []
+    for method, (exp, oks) in outcomes.items():
+        for k, ok in enumerate(oks):
+            r = row(exp, method, ok=ok, ell=10, p=10 if ok else 20, dt=0 if ok else 5)
+            rows.append(r | {"scene_seed": 300 + k, "episode_id": f"{300 + k}-imitate-0"})
+    text = write_tables(rows, tmp_path / "tables.md").read_text()
+    section = text.split("## The geodesic expert as a bound (experiment `bound`)")[1]
+    assert "| expert | 100.0 / 100.0 / 100.0 · 100.0 · 0 % |" in section
+    assert "| expert+bev | 66.7 / 66.7 / 75.0 · 100.0 · 0 % |" in section
+    assert "| tango | 66.7 / 66.7 / 75.0 · 100.0 · 0 % |" in section
+    assert "| Imitate | expert | 3 | -66.7 [" in section  # IntentReact 1 of 3
+    assert "| Imitate | expert+bev | 3 | -33.3 [" in section
+    assert "| Imitate | tango |" not in section  # the main table pairs TANGO already
+    plain = write_tables([r for r in rows if r["experiment"] == "main"], tmp_path / "p.md")
+    assert "as a bound" not in plain.read_text()

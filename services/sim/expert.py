@@ -1,4 +1,5 @@
-"""Expert waypoint labels: the next 10 waypoints, 0.2 m apart, along a state's own geodesic path.
+"""The geodesic expert: the next 10 waypoints, 0.2 m apart, along a state's own geodesic path
+(the controllers' training labels, and the evaluation's `expert` bound).
 
 The path descends the goal object's geodesic distance field on the expert's grid graph (the
 shortest-path predecessor of every cell), is lightly smoothed so grid staircases do not show
@@ -81,3 +82,15 @@ def waypoint_labels(path_xy: np.ndarray, pose: np.ndarray) -> np.ndarray:
     return np.stack(
         [c * rx + s_ * ry, -s_ * rx + c * ry, np.cos(heading), np.sin(heading)], axis=1
     ).astype(np.float32)
+
+
+def expert_labels(geo, field_nodes: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """(10, 4) expert waypoints from `pose` down the goal's distance field (per graph node)."""
+    path = descend(geo, field_nodes, pose[:2], max_length=N_WAYPOINTS * WAYPOINT_SPACING + 0.6)
+    return waypoint_labels(path, pose)
+
+
+def goal_field(geo, goal_object: int) -> np.ndarray:
+    """The goal object's geodesic distance per graph node (what `descend` walks down)."""
+    grid = geo.object_distance_field(goal_object)
+    return grid[geo.cells[:, 0], geo.cells[:, 1]]
