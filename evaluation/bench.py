@@ -12,7 +12,7 @@ import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import get_args
+from typing import Any, get_args
 
 from tqdm import tqdm
 
@@ -158,6 +158,13 @@ def _init_worker() -> None:
 
 def run_job(job: Job, opts: BenchOptions) -> dict:
     """One episode; returns its result row (or an error row saying why it could not run)."""
+    return traced_job(job, opts)[0]
+
+
+def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict, Any]:
+    """`run_job`'s row and the episode's `EpisodeResult`, with its trajectory step by step
+    when `record` (or `opts.trajectories`); None beside an error row. Runs in the calling
+    process's worker (`_W`), whose `scene_obj` is then the episode's scene."""
     from evaluation.episode import run_episode, sim_logic_for
     from evaluation.stack import StackOptions, build_stack, map_for
     from services.sim.episodes import EpisodeError
@@ -176,7 +183,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
             "scene_seed": job.scene_seed,
             "task": job.task,
             **_regime(opts, method),
-        }
+        }, None
     sim, geo = w.scene(job.scene_seed)
     ep, bias = job.variant(base)
     cache = opts.cache_dir or opts.out_dir / "maps"
@@ -244,7 +251,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
             method.name,
             job.experiment,
             intent_bias_deg=bias,
-            record=opts.trajectories,
+            record=record or opts.trajectories,
         )
     if opts.trajectories:
         from evaluation.trajectory_plot import plot_trajectory
@@ -255,7 +262,7 @@ def run_job(job: Job, opts: BenchOptions) -> dict:
     row = {"key": job.key, **res.row(), "noise_deg": job.noise_deg, **_regime(opts, method)}
     if "scene_version" in row and weights is not None:
         row["weights"] = _weights_name(weights)
-    return row
+    return row, res
 
 
 def _weights_name(path: Path) -> str:

@@ -35,6 +35,7 @@ class StepRecord:
     stopped: bool
     raw_waypoint: tuple[float, float]
     refined_waypoint: tuple[float, float]
+    reason: str = ""  # the safety layer's for the command (free, rotate, escape, ...)
 
 
 @dataclass
@@ -176,6 +177,7 @@ def _record(truth: SimTruth, out: list, cmd: VelocityCommand | None) -> StepReco
         stopped=bool(cmd.stopped) if cmd else True,
         raw_waypoint=tuple(cmd.raw_waypoint) if cmd else (0.0, 0.0),
         refined_waypoint=tuple(cmd.refined_waypoint) if cmd else (0.0, 0.0),
+        reason=cmd.reason if cmd else "no_cmd",
     )
 
 

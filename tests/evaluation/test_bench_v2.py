@@ -64,6 +64,32 @@ def test_the_geodesic_expert_bound_drives_to_the_goal(worker, tmp_path, monkeypa
     assert raw["travelled"] <= raw["shortest"] and raw["collisions"] > 0, raw
 
 
+def test_a_traced_job_records_each_step_with_the_safety_layers_reason(
+    worker, tmp_path, monkeypatch
+):
+    from evaluation.bench import traced_job
+
+    monkeypatch.setattr("evaluation.bench._W", worker)
+    opts = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=12)
+    row, res = traced_job(Job("main", "intentreact", SEED, "imitate"), opts, record=True)
+    assert row == run_job(Job("main", "intentreact", SEED, "imitate"), opts) | {
+        "wall_s": row["wall_s"]
+    }
+    assert len(res.trajectory) == row["steps"] == 12
+    reasons = {s.reason.split("+")[0] for s in res.trajectory}
+    assert reasons and reasons <= {
+        "free",
+        "rotate",
+        "pulled_back",
+        "slid",
+        "detour",
+        "escape",
+        "turn_in_place",
+        "no_free_space",
+    }, reasons
+    assert traced_job(Job("main", "intentreact", SEED, "imitate"), opts)[1].trajectory == []
+
+
 def test_an_expert_bound_without_its_controller_is_refused(tmp_path):
     from evaluation.bench import run_bench
     from evaluation.methods import get
