@@ -20,11 +20,11 @@ from tqdm import tqdm
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from reproduce import IGNORED  # noqa: E402  (the fields a re-run may change)
+
 from evaluation import bench  # noqa: E402
 from evaluation.census import PLACES, census  # noqa: E402
 from evaluation.experiments import Job  # noqa: E402
-
-IGNORED = ("wall_s", "same_run_as")
 
 
 def failed_jobs(rows: list[dict], method: str, experiment: str) -> list[Job]:
@@ -34,10 +34,7 @@ def failed_jobs(rows: list[dict], method: str, experiment: str) -> list[Job]:
         if r.get("method") != method or r.get("experiment") != experiment or "error" in r:
             continue
         if not r["success"]:
-            _, _, seed, task, index, offset, noise = r["key"].split("|")
-            out.append(
-                Job(experiment, method, int(seed), task, int(index), float(offset), float(noise))
-            )
+            out.append(Job.from_key(r["key"]))
     return out
 
 

@@ -399,10 +399,9 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
         )
 
 
-def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
-    """Run every job not yet in out_dir/results.jsonl; returns that file. Jobs that share a
-    run key (`Job.run_key`) run once and each gets its own row; in-process only, where a run
-    is deterministic (distributed runs are timed by the wall clock, so each runs)."""
+def check_runnable(jobs: list[Job], opts: BenchOptions) -> None:
+    """ValueError naming the methods `opts` cannot run: the geodesic-expert bound reads the
+    simulator's geodesic and the true pose, so it runs in-process with GT perception only."""
     expert = sorted(
         {j.method for j in jobs if method_registry.get(j.method).controller == "expert"}
     )
@@ -411,6 +410,13 @@ def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
             f"methods {expert} (the geodesic-expert bound) run in-process with GT perception "
             "only: they read the simulator's geodesic and the true pose"
         )
+
+
+def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
+    """Run every job not yet in out_dir/results.jsonl; returns that file. Jobs that share a
+    run key (`Job.run_key`) run once and each gets its own row; in-process only, where a run
+    is deterministic (distributed runs are timed by the wall clock, so each runs)."""
+    check_runnable(jobs, opts)
     opts.out_dir.mkdir(parents=True, exist_ok=True)
     results = opts.out_dir / "results.jsonl"
     done = done_keys(results, opts)

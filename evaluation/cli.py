@@ -98,7 +98,7 @@ def bench(
     ),
 ) -> None:
     """Run the paper's experiments in lock-step, in-process; resumes an interrupted run."""
-    from evaluation.bench import BenchOptions, run_bench
+    from evaluation.bench import BenchOptions, check_runnable, run_bench
 
     seed_list = parse_seeds(seeds)
     if min(seed_list) < EVAL_SEED_START and not allow_train_seeds:
@@ -135,12 +135,10 @@ def bench(
             escape_memory_s=escape_memory,
             weights_dir=weights_dir,
         )
+        check_runnable(todo, opts)  # before anything runs
     except ValueError as e:
         raise typer.BadParameter(str(e)) from e
-    try:
-        results = run_bench(todo, opts)
-    except ValueError as e:
-        raise typer.BadParameter(str(e)) from e
+    results = run_bench(todo, opts)
     from evaluation import report
 
     rows = report.load_rows(results)

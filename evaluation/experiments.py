@@ -46,6 +46,12 @@ class Job:
             f"{self.heading_offset_deg:g}|{self.noise_deg:g}"
         )
 
+    @classmethod
+    def from_key(cls, key: str) -> Job:
+        """The job a result row's `key` names (the inverse of `key`)."""
+        exp, method, seed, task, index, offset, noise = key.split("|")
+        return cls(exp, method, int(seed), task, int(index), float(offset), float(noise))
+
     @property
     def run_key(self) -> str:
         """What the episode's run depends on: jobs of other experiments with the same run key
