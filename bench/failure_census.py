@@ -10,12 +10,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import sys
 from collections import Counter
 from pathlib import Path
-
-from tqdm import tqdm
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -84,14 +81,7 @@ def main() -> int:
     opts = bench.BenchOptions(out_dir=args.out, scene_version=args.scene_version)
     args.out.mkdir(parents=True, exist_ok=True)
     work = [(j, opts, by_key[j.key]) for j in todo]
-    out: list[dict] = []
-    with (
-        mp.get_context("spawn").Pool(args.workers, initializer=bench._init_worker) as pool,
-        open(args.out / "census.jsonl", "w") as f,
-    ):
-        for c in tqdm(pool.imap_unordered(_one, work), total=len(work), desc="failed episodes"):
-            f.write(json.dumps(c) + "\n")
-            out.append(c)
+    out = bench.map_traced(_one, work, args.workers, args.out / "census.jsonl", "failed episodes")
     ok = [c for c in out if "error" not in c]
     for c in sorted(ok, key=lambda c: c["final_distance"]):
         r = c["reasons"]

@@ -11,11 +11,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import sys
 from pathlib import Path
-
-from tqdm import tqdm
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -43,29 +40,38 @@ def _one(args: tuple) -> dict:
     return {"key": job.key, "method": job.method, "row": row, "profile": p.__dict__}
 
 
-def table(results: list[dict], order: tuple[str, ...] = ()) -> list[str]:
-    """One line per method and outcome: the means of `summarize`."""
+def groups(results: list[dict], order: tuple[str, ...] = ()) -> list[tuple]:
+    """(method, success, episodes, `summarize` of them, their mean shortest path) per method
+    and outcome that has episodes, methods in `order` first: what the table and the picture
+    show."""
+    out = []
+    for method in _methods(results, order):
+        for ok in (True, False):
+            group = [r for r in results if r["method"] == method and r["row"]["success"] is ok]
+            if group:
+                s = summarize([MotionProfile(**r["profile"]) for r in group])
+                shortest = sum(r["row"]["shortest"] for r in group) / len(group)
+                out.append((method, ok, len(group), s, shortest))
+    return out
+
+
+def table(summaries: list[tuple]) -> list[str]:
+    """One line per method and outcome of `groups`."""
     lines = [
         "| method | outcome | episodes | steps | still | turning | cut to 0 | turned (rad) "
         "| reversals | escapes (repeats) | metres commanded / shortest | metres by reason |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for method in _methods(results, order):
-        for ok in (True, False):
-            group = [r for r in results if r["method"] == method and r["row"]["success"] is ok]
-            if not group:
-                continue
-            s = summarize([MotionProfile(**r["profile"]) for r in group])
-            shortest = sum(r["row"]["shortest"] for r in group) / len(group)
-            driven = sum(s["metres"].values())
-            top = ", ".join(f"{k} {m:.2f}" for k, m in list(s["metres"].items())[:4])
-            lines.append(
-                f"| {method} | {'success' if ok else 'failure'} | {len(group)} | "
-                f"{s['steps']:.0f} | {100 * s['still']:.0f} % | {100 * s['turning']:.0f} % | "
-                f"{100 * s['cut']:.1f} % | "
-                f"{s['spun_rad']:.1f} | {s['reversals']:.1f} | {s['escapes']:.2f} "
-                f"({s['repeats']:.2f}) | {driven:.2f} / {shortest:.2f} | {top} |"
-            )
+    for method, ok, n, s, shortest in summaries:
+        driven = sum(s["metres"].values())
+        top = ", ".join(f"{k} {m:.2f}" for k, m in list(s["metres"].items())[:4])
+        lines.append(
+            f"| {method} | {'success' if ok else 'failure'} | {n} | "
+            f"{s['steps']:.0f} | {100 * s['still']:.0f} % | {100 * s['turning']:.0f} % | "
+            f"{100 * s['cut']:.1f} % | "
+            f"{s['spun_rad']:.1f} | {s['reversals']:.1f} | {s['escapes']:.2f} "
+            f"({s['repeats']:.2f}) | {driven:.2f} / {shortest:.2f} | {top} |"
+        )
     return lines
 
 
@@ -101,15 +107,8 @@ def main() -> int:
     opts = bench.BenchOptions(out_dir=args.out, scene_version=args.scene_version)
     bench.check_runnable(todo, opts)
     args.out.mkdir(parents=True, exist_ok=True)
-    out: list[dict] = []
-    with (
-        mp.get_context("spawn").Pool(args.workers, initializer=bench._init_worker) as pool,
-        open(args.out / "profiles.jsonl", "w") as f,
-    ):
-        work = [(j, opts) for j in todo]
-        for r in tqdm(pool.imap_unordered(_one, work), total=len(work), desc="episodes"):
-            f.write(json.dumps(r) + "\n")
-            out.append(r)
+    work = [(j, opts) for j in todo]
+    out = bench.map_traced(_one, work, args.workers, args.out / "profiles.jsonl", "episodes")
     ok = [r for r in out if "error" not in r]
     if len(ok) < len(out):
         print(f"{len(out) - len(ok)} episodes could not run (see {args.out / 'profiles.jsonl'})")
@@ -118,33 +117,29 @@ def main() -> int:
 
 def report(results: list[dict], out: Path, order: tuple[str, ...] = ()) -> int:
     """The table on stdout, the picture as `out`/motion_profile.png."""
-    print("\n".join(table(results, order)))
+    summaries = groups(results, order)
+    print("\n".join(table(summaries)))
     out.mkdir(parents=True, exist_ok=True)
-    path = plot(results, out / "motion_profile.png", order)
+    path = plot(summaries, out / "motion_profile.png")
     print(f"wrote {path}")
     return 0
 
 
-def plot(results: list[dict], path: Path, order: tuple[str, ...] = ()) -> Path:
-    """One bar per method and outcome: the shares of its steps driving, turning on the spot
-    and standing still, with the metres commanded against the shortest path beside it."""
+def plot(summaries: list[tuple], path: Path) -> Path:
+    """One bar per method and outcome of `groups`: the shares of its steps driving, turning
+    on the spot and standing still, with the metres commanded against the shortest path
+    beside it."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    groups = []
-    for method in _methods(results, order):
-        for ok in (True, False):
-            group = [r for r in results if r["method"] == method and r["row"]["success"] is ok]
-            if group:
-                s = summarize([MotionProfile(**r["profile"]) for r in group])
-                shortest = sum(r["row"]["shortest"] for r in group) / len(group)
-                ratio = sum(s["metres"].values()) / shortest
-                label = f"{method}, {'successes' if ok else 'failures'} ({len(group)})"
-                groups.append((label, s, ratio))
-    fig, ax = plt.subplots(figsize=(8.5, 0.5 * len(groups) + 1.4))
-    for i, (_, s, ratio) in enumerate(groups):
+    bars = [
+        (f"{method}, {'successes' if ok else 'failures'} ({n})", s, sum(s["metres"].values()) / sh)
+        for method, ok, n, s, sh in summaries
+    ]
+    fig, ax = plt.subplots(figsize=(8.5, 0.5 * len(bars) + 1.4))
+    for i, (_, s, ratio) in enumerate(bars):
         drive = 1.0 - s["still"]
         turn, hold = s["turning"], s["still"] - s["turning"]
         ax.barh(i, drive, color="#4c9a2a", label="driving" if i == 0 else None)
@@ -153,7 +148,7 @@ def plot(results: list[dict], path: Path, order: tuple[str, ...] = ()) -> Path:
         )
         ax.barh(i, hold, left=drive + turn, color="#9e9e9e", label="still" if i == 0 else None)
         ax.text(1.01, i, f"{s['steps']:.0f} steps, {ratio:.2f} x shortest", va="center", fontsize=8)
-    ax.set_yticks(range(len(groups)), [g[0] for g in groups], fontsize=8)
+    ax.set_yticks(range(len(bars)), [b[0] for b in bars], fontsize=8)
     ax.invert_yaxis()
     ax.set_xlim(0, 1)
     ax.set_xlabel("share of the episode's steps (mean steps and metres commanded / shortest path)")

@@ -472,6 +472,20 @@ def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
     return results
 
 
+def map_traced(fn: Any, work: list, workers: int, path: Path, desc: str) -> list[dict]:
+    """`fn` over `work` in `workers` benchmark worker processes (the `traced_job` diagnostics
+    of `bench/`), each result written to `path` as a JSON line as it comes; returns them."""
+    out: list[dict] = []
+    with (
+        mp.get_context("spawn").Pool(workers, initializer=_init_worker) as pool,
+        open(path, "w") as f,
+    ):
+        for r in tqdm(pool.imap_unordered(fn, work), total=len(work), desc=desc):
+            f.write(json.dumps(r) + "\n")
+            out.append(r)
+    return out
+
+
 def _rows_by_run(results: Path) -> dict[str, dict]:
     """The rows already in `results` by run key (the first of each)."""
     out: dict[str, dict] = {}

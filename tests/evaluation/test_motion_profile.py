@@ -85,7 +85,7 @@ def test_bad_inputs_are_refused_naming_the_problem():
 
 def test_the_script_prints_one_line_per_method_and_outcome_and_draws_them(tmp_path):
     sys.path.insert(0, str(REPO / "bench"))
-    from motion_profile import table
+    from motion_profile import groups, table
 
     p = profile(*_episode(), dt=0.25).__dict__
     rows = [
@@ -93,12 +93,13 @@ def test_the_script_prints_one_line_per_method_and_outcome_and_draws_them(tmp_pa
         {"method": "intentreact", "row": {"success": False, "shortest": 5.0}, "profile": p},
         {"method": "tango", "row": {"success": True, "shortest": 3.0}, "profile": p},
     ]
-    lines = table(rows)
+    summaries = groups(rows)
+    lines = table(summaries)
     assert len(lines) == 2 + 3
     assert lines[2].startswith("| intentreact | success | 1 | 14 | 36 % | 29 % | 7.1 % |")
     assert "| 0.95 / 3.00 |" in lines[2]  # metres commanded: free 0.625 + escape 0.325
     assert lines[4].startswith("| tango | success |")
     from motion_profile import plot
 
-    png = plot(rows, tmp_path / "profile.png")
+    png = plot(summaries, tmp_path / "profile.png")
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
