@@ -295,7 +295,36 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
             out["escape_toward"] = opts.escape_toward
         if opts.escape_toward == "path" and opts.escape_memory_s > 0:
             out["escape_memory_s"] = opts.escape_memory_s
+    if env := _environment(opts, method):
+        out["env"] = env
     return out
+
+
+def _environment(opts: BenchOptions, method: method_registry.Method) -> dict[str, str]:
+    """The service settings this process's environment changes for `method`'s episodes
+    (`evaluation.stack.environment_overrides`)."""
+    from evaluation.stack import StackOptions, environment_overrides
+
+    return environment_overrides(method, StackOptions(perception=opts.perception))
+
+
+def environment_notes(jobs: list[Job], opts: BenchOptions) -> list[str]:
+    """What to tell the user before a run: each environment variable that changes its
+    episodes (recorded in their rows as `env`), and each `IR_<SERVICE>_*` variable that
+    names no setting (ignored)."""
+    from evaluation.stack import SERVICE_CONFIGS
+    from shared.service import unknown_env_warnings
+
+    changed: dict[str, str] = {}
+    for name in sorted({j.method for j in jobs}):
+        changed |= _environment(opts, method_registry.get(name))
+    notes = [
+        f"bench: {k}={v} from the environment changes every episode it reaches (rows: env)"
+        for k, v in changed.items()
+    ]
+    for service, cls in SERVICE_CONFIGS.items():
+        notes += [f"bench: {w}" for w in unknown_env_warnings(cls, service)]
+    return notes
 
 
 def _run_job_star(args: tuple[Job, BenchOptions]) -> dict:
@@ -331,6 +360,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 opts.association if opts.perception != "gt" else "features",
                 opts.back_views,  # refused with GT perception
             )
+            _same_environment(results, row, opts)
             if theirs != ours:
                 raise SystemExit(
                     f"{results} holds rows of scene version {theirs[0]} / localiser "
@@ -341,6 +371,24 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 )
             _same_refinement(results, row, opts)
     return keys
+
+
+def _same_environment(results: Path, row: dict, opts: BenchOptions) -> None:
+    """A row's environment overrides (`env`, none when absent) must be this run's."""
+    try:
+        method = method_registry.get(row.get("method", ""))
+    except ValueError:
+        return  # an error row, or a method this version no longer has
+    theirs, ours = row.get("env", {}), _environment(opts, method)
+    if theirs != ours:
+
+        def say(env: dict) -> str:
+            return " ".join(f"{k}={v}" for k, v in sorted(env.items())) or "none"
+
+        raise SystemExit(
+            f"{results} holds {row['method']} rows made with the environment settings "
+            f"{say(theirs)}; this run's are {say(ours)}: use another --out (or set them alike)"
+        )
 
 
 def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
@@ -417,6 +465,8 @@ def run_bench(jobs: list[Job], opts: BenchOptions) -> Path:
     run key (`Job.run_key`) run once and each gets its own row; in-process only, where a run
     is deterministic (distributed runs are timed by the wall clock, so each runs)."""
     check_runnable(jobs, opts)
+    for note in environment_notes(jobs, opts):
+        print(note)
     opts.out_dir.mkdir(parents=True, exist_ok=True)
     results = opts.out_dir / "results.jsonl"
     done = done_keys(results, opts)

@@ -263,7 +263,7 @@ def compare(
     """A minus B, paired over the episodes both files ran: SR and SPL with 95 % intervals,
     episodes gained and lost, per group and over all."""
     from evaluation.compare import compare as paired
-    from evaluation.compare import read_rows, table
+    from evaluation.compare import read_rows, settings_differences, table
 
     try:
         rows_a = read_rows(a, method or None)
@@ -272,4 +272,6 @@ def compare(
     except ValueError as e:
         raise typer.BadParameter(str(e)) from e
     typer.echo(f"A = {a} ({rows_a[0].get('method')}), B = {b} ({rows_b[0].get('method')})")
+    for line in settings_differences(rows_a, rows_b):
+        typer.echo(f"made differently: {line}")
     typer.echo(table(entries, by))

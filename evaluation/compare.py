@@ -65,6 +65,40 @@ def compare(a_rows: list[dict], b_rows: list[dict], group: str = "task") -> list
     return out
 
 
+# the row fields that say how a run was made (absent: the regime's default)
+SETTINGS = (
+    "scene_version",
+    "localize",
+    "perception",
+    "place",
+    "association",
+    "back_views",
+    "path_fallback",
+    "trapped",
+    "escape",
+    "escape_toward",
+    "escape_memory_s",
+    "weights",
+    "env",
+)
+
+
+def settings_differences(a_rows: list[dict], b_rows: list[dict]) -> list[str]:
+    """One line per setting the two files' rows were made with differently, so a reader sees
+    what the comparison is of (an environment variable a screen was run with, say)."""
+
+    def values(rows: list[dict], name: str) -> str:
+        seen = sorted({json.dumps(r.get(name), sort_keys=True) for r in rows})
+        return " | ".join("(absent)" if v in ("null", "{}") else v for v in seen)
+
+    out = []
+    for name in SETTINGS:
+        va, vb = values(a_rows, name), values(b_rows, name)
+        if va != vb:
+            out.append(f"{name}: A {va}; B {vb}")
+    return out
+
+
 def table(entries: list[dict], group: str = "task") -> str:
     """Markdown, in points (%)."""
 

@@ -22,7 +22,7 @@ from services.sim.world import Simulator
 from shared.conventions import MAP_SUFFIX, STRUCTURE_IDS
 from shared.inproc import InProcess
 from shared.mapfile import replacing, save_map
-from shared.service import ServiceConfig
+from shared.service import ServiceConfig, env_overrides
 
 
 @dataclass(frozen=True)
@@ -75,11 +75,20 @@ def imitate_map(seed: int, cache_dir: Path) -> tuple[Episode, Path]:
         sim.close()
 
 
-def service_configs(
+# the services of a stack and their config classes
+SERVICE_CONFIGS: dict[str, type[ServiceConfig]] = {
+    "perception": PerceptionConfig,
+    "planner": PlannerConfig,
+    "controller": ControllerConfig,
+    "safety": SafetyConfig,
+}
+
+
+def service_settings(
     method: Method, map_path: Path, goal_object: int, opts: StackOptions, lockstep: bool = True
-) -> dict[str, ServiceConfig]:
-    """The typed configs the services read from their environment for this run (the sim's
-    is the caller's: in-process episodes step its logic, distributed ones launch it)."""
+) -> dict[str, tuple[type[ServiceConfig], dict]]:
+    """Each service's config class and the fields this run sets itself; every other field
+    comes from the environment (`IR_<SERVICE>_*`) or the class's default."""
     # lock-step frames carry simulated time: no wall-clock staleness; and the world waits for
     # the command, so a slow step is never a lost input
     common = {"max_age_s": 0.0} if lockstep else {}
@@ -89,44 +98,62 @@ def service_configs(
     estimated = opts.perception == "estimated"
     # frames without truth carry no pose: the safety layer's memory follows odometry
     pose_source = {"pose_source": "odometry"} if estimated else {}
-    return {
-        "perception": PerceptionConfig(
-            mode="estimated" if estimated else "gt",
-            place=opts.place if estimated else "vlad",
-            map_path=str(map_path),
-            structure_ids=list(opts.structure_ids),
-            localize=opts.localize,
-            **common,
-        ),
-        "planner": PlannerConfig(
-            map_path=str(map_path),
-            goal_object=goal_object,
-            intent_bias_deg=opts.intent_bias_deg,
-            **common,
-        ),
-        "controller": ControllerConfig(
-            # the expert bound's controller is built by the caller; its config is the default's
-            method="network" if method.controller == "expert" else method.controller,
-            weights=_weights(method, opts),
-            threads=opts.threads,
-            **hold,
-            **common,
-        ),
-        "safety": SafetyConfig(
-            refine=method.refine,
-            # lock-step episodes of a method that does not refine read no grid (no operator
-            # drives, nobody watches the published one): not built, the same commands
-            build_bev=method.refine or not lockstep,
-            path_fallback=opts.path_fallback,
-            trapped=opts.trapped,
-            escape_turns=ESCAPE_TURNS if opts.escape else 0.0,
-            escape_toward=opts.escape_toward,
-            escape_memory_s=opts.escape_memory_s,
-            **timeouts,
-            **pose_source,
-            **common,
-        ),
+    perception = {
+        "mode": "estimated" if estimated else "gt",
+        "place": opts.place if estimated else "vlad",
+        "map_path": str(map_path),
+        "structure_ids": list(opts.structure_ids),
+        "localize": opts.localize,
     }
+    planner = {
+        "map_path": str(map_path),
+        "goal_object": goal_object,
+        "intent_bias_deg": opts.intent_bias_deg,
+    }
+    controller = {
+        # the expert bound's controller is built by the caller; its config is the default's
+        "method": "network" if method.controller == "expert" else method.controller,
+        "weights": _weights(method, opts),
+        "threads": opts.threads,
+    }
+    safety = {
+        "refine": method.refine,
+        # lock-step episodes of a method that does not refine read no grid (no operator
+        # drives, nobody watches the published one): not built, the same commands
+        "build_bev": method.refine or not lockstep,
+        "path_fallback": opts.path_fallback,
+        "trapped": opts.trapped,
+        "escape_turns": ESCAPE_TURNS if opts.escape else 0.0,
+        "escape_toward": opts.escape_toward,
+        "escape_memory_s": opts.escape_memory_s,
+    }
+    fields = {
+        "perception": perception | common,
+        "planner": planner | common,
+        "controller": controller | hold | common,
+        "safety": safety | timeouts | pose_source | common,
+    }
+    return {name: (SERVICE_CONFIGS[name], fields[name]) for name in SERVICE_CONFIGS}
+
+
+def service_configs(
+    method: Method, map_path: Path, goal_object: int, opts: StackOptions, lockstep: bool = True
+) -> dict[str, ServiceConfig]:
+    """The typed configs the services read from their environment for this run (the sim's
+    is the caller's: in-process episodes step its logic, distributed ones launch it)."""
+    settings = service_settings(method, map_path, goal_object, opts, lockstep)
+    return {name: cls(**fields) for name, (cls, fields) in settings.items()}
+
+
+def environment_overrides(method: Method, opts: StackOptions) -> dict[str, str]:
+    """The `IR_<SERVICE>_*` variables of this process's environment that change a lock-step
+    episode of `method`: fields of the four services the run leaves to the environment. A
+    benchmark row records them, since no flag of the run says so (the simulator's world is
+    the benchmark's own, built from its options)."""
+    out: dict[str, str] = {}
+    for cls, fields in service_settings(method, Path("map"), -1, opts).values():
+        out |= env_overrides(cls, fields)
+    return dict(sorted(out.items()))
 
 
 def _weights(method: Method, opts: StackOptions) -> Path:

@@ -7,13 +7,15 @@ in-process benchmark runs the very same code path."""
 
 from __future__ import annotations
 
+import difflib
 import json
 import logging
+import os
 import signal
 import threading
 import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -353,6 +355,9 @@ def run_services(
     setup_logging(first.log_level)
     label = "+".join(names)
     log = logging.getLogger(f"intentreact.{label}")
+    for n, (cfg, _logic) in services.items():
+        for warning in unknown_env_warnings(type(cfg), n):
+            log.warning(warning)
     stop = stop or threading.Event()
     inbox = Inbox()
 
@@ -454,3 +459,49 @@ def config_env(cfg: ServiceConfig) -> dict[str, str]:
             text = repr(value) if isinstance(value, float) else str(value)
         env[f"{prefix}{name}".upper()] = text
     return env
+
+
+# fields that change how a service logs and reports, never what it computes
+REPORTING_FIELDS = frozenset({"bus", "log_level", "stats_period_s"})
+
+
+def _prefixed_env(cls: type[ServiceConfig]) -> Iterator[tuple[str, str, str]]:
+    """(NAME, field it would set, value) of the environment's variables with `cls`'s prefix,
+    matched as pydantic-settings matches them (case-insensitively)."""
+    prefix = str(cls.model_config.get("env_prefix", "")).upper()
+    for name, value in sorted(os.environ.items()):
+        if prefix and name.upper().startswith(prefix):
+            yield name, name[len(prefix) :].lower(), value
+
+
+def env_overrides(cls: type[ServiceConfig], explicit: Collection[str] = ()) -> dict[str, str]:
+    """The variables of this process's environment that set a field of `cls`: those a
+    caller's arguments (`explicit`, which win over the environment) leave to it, and not the
+    ones that only change logging and stats. NAME -> value as set."""
+    return {
+        name: value
+        for name, field_name, value in _prefixed_env(cls)
+        if field_name in cls.model_fields
+        and field_name not in explicit
+        and field_name not in REPORTING_FIELDS
+    }
+
+
+def unknown_env(cls: type[ServiceConfig]) -> list[str]:
+    """Variables with `cls`'s prefix that name none of its fields: the config ignores them
+    without a word (a typo, or a setting that was removed)."""
+    return [
+        name for name, field_name, _ in _prefixed_env(cls) if field_name not in cls.model_fields
+    ]
+
+
+def unknown_env_warnings(cls: type[ServiceConfig], service: str) -> list[str]:
+    """One line per unknown variable (`unknown_env`), with the nearest setting's name."""
+    prefix = str(cls.model_config.get("env_prefix", "")).upper()
+    known = [f"{prefix}{f}".upper() for f in cls.model_fields if f != "bus"]
+    out = []
+    for name in unknown_env(cls):
+        near = difflib.get_close_matches(name.upper(), known, n=1)
+        hint = f" (did you mean {near[0]}?)" if near else ""
+        out.append(f"service={service} {name} names no setting of {service}: ignored{hint}")
+    return out

@@ -299,3 +299,37 @@ def test_candidate_weights_are_run_named_and_never_mixed(worker, tmp_path, monke
         methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions(weights=cand / "x.pt")
     )
     assert str(cfgs["controller"].weights) == str(cand / "x.pt")
+
+
+def test_service_settings_from_the_environment_are_recorded_and_never_mixed(tmp_path, monkeypatch):
+    """A variable like IR_SAFETY_W_MAX changes every episode without a flag saying so: the
+    rows name it, a file made without it is not resumed with it, and the run says so first;
+    a field the bench sets itself is not the environment's, and a typo is called one."""
+    from evaluation.bench import _regime, environment_notes
+    from evaluation.methods import get
+    from evaluation.stack import StackOptions, service_configs
+
+    opts = BenchOptions(out_dir=tmp_path, scene_version=2)
+    intentreact, tango = get("intentreact"), get("tango")
+    assert "env" not in _regime(opts, intentreact)
+    results = tmp_path / "results.jsonl"
+    results.write_text(
+        json.dumps({"key": "i", "method": "intentreact", **_regime(opts, intentreact)})
+    )
+    monkeypatch.setenv("IR_SAFETY_W_MAX", "1.5")
+    monkeypatch.setenv("IR_SAFETY_REFINE", "false")  # the bench sets it: no effect
+    monkeypatch.setenv("IR_PLANNER_LOG_LEVEL", "DEBUG")  # changes no result
+    monkeypatch.setenv("IR_SAFETY_WMAX", "2")  # no such setting
+    cfg = service_configs(intentreact, tmp_path / "m.irmap", 3, StackOptions())["safety"]
+    assert cfg.w_max == 1.5 and cfg.refine  # what the row's `env` claims is what ran
+    assert _regime(opts, intentreact)["env"] == {"IR_SAFETY_W_MAX": "1.5"}
+    with pytest.raises(SystemExit, match="settings none; this run's are IR_SAFETY_W_MAX=1.5"):
+        done_keys(results, opts)
+    notes = environment_notes([Job("main", "tango", SEED, "imitate")], opts)
+    assert "bench: IR_SAFETY_W_MAX=1.5 from the environment changes every episode" in notes[0]
+    assert any(
+        "IR_SAFETY_WMAX names no setting of safety" in n and "IR_SAFETY_W_MAX?" in n for n in notes
+    )
+    assert _regime(opts, tango)["env"] == {"IR_SAFETY_W_MAX": "1.5"}  # its base turns by it too
+    monkeypatch.delenv("IR_SAFETY_W_MAX")
+    assert done_keys(results, opts) == {"i"}

@@ -7,7 +7,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from evaluation.compare import compare, read_rows, table
+from evaluation.compare import compare, read_rows, settings_differences, table
 from evaluation.episode import EpisodeResult
 
 
@@ -83,3 +83,22 @@ def test_files_and_errors(tmp_path):
     assert "| all | 2 | 50.0 / 0.0 | +50.0 [" in res.output
     res = CliRunner().invoke(app, ["compare", str(a), str(tmp_path / "none.jsonl")])
     assert res.exit_code == 2 and "no such file" in res.output
+
+
+def test_settings_the_files_were_made_with_differently_are_named(tmp_path):
+    from intentreact.cli import build_app
+
+    a, b = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
+    base = [_row(1, "imitate", True), _row(2, "imitate", False)]
+    screened = [r | {"env": {"IR_SAFETY_W_MAX": "1.5"}, "escape": True} for r in base]
+    _write(a, screened)
+    _write(b, [r | {"escape": True} for r in base])
+    assert settings_differences(base, base) == []
+    assert settings_differences(screened, base) == [
+        "escape: A true; B (absent)",
+        'env: A {"IR_SAFETY_W_MAX": "1.5"}; B (absent)',
+    ]
+    res = CliRunner().invoke(build_app(), ["compare", str(a), str(b)])
+    assert res.exit_code == 0, res.output
+    assert 'made differently: env: A {"IR_SAFETY_W_MAX": "1.5"}; B (absent)' in res.output
+    assert "made differently: escape" not in res.output  # the same in both files

@@ -14,10 +14,9 @@ from shared.procs import wait_until
 ECHO = "tests.shared.echo_service"
 
 
-def _echo(cluster, name, in_key, out_key):
-    return cluster.start(
-        name, ECHO, {"IR_ECHO_NAME": name, "IR_ECHO_IN_KEY": in_key, "IR_ECHO_OUT_KEY": out_key}
-    )
+def _echo(cluster, name, in_key, out_key, **extra):
+    env = {"IR_ECHO_NAME": name, "IR_ECHO_IN_KEY": in_key, "IR_ECHO_OUT_KEY": out_key}
+    return cluster.start(name, ECHO, env | extra)
 
 
 def _flows(bus, chan, key, source, timeout=10.0) -> bool:
@@ -73,7 +72,8 @@ def test_signal_exits_within_2s(cluster, sig):
 
 
 def test_garbage_publisher_is_counted_and_logged_once(cluster):
-    p = _echo(cluster, "echo_g", "test/a", "test/b")
+    # a misspelt setting is ignored by the config, and the service says so at start
+    p = _echo(cluster, "echo_g", "test/a", "test/b", IR_ECHO_OUT_KYE="test/z")
     with cluster.bus() as bus:
         out = bus.channel("test/b", IntentSelect)
         stats = bus.channel(keys.stats("echo_g"), ServiceStats)
@@ -95,4 +95,7 @@ def test_garbage_publisher_is_counted_and_logged_once(cluster):
     log = p.log()
     for kind in ("rejected=msgpack", "rejected=robot_id", "rejected=bad_source"):
         assert log.count(kind) == 1, f"{kind} logged {log.count(kind)} times"
+    assert (
+        "IR_ECHO_OUT_KYE names no setting of echo_g: ignored (did you mean IR_ECHO_OUT_KEY?)" in log
+    )
     assert p.alive()
