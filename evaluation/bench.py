@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from evaluation import methods as method_registry
 from evaluation.experiments import Job, run_key
+from services.perception.config import TRACK
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, EscapeToward
 
 log = logging.getLogger("intentreact.bench")
@@ -40,6 +41,8 @@ class BenchOptions:
     association: str = "features"
     # estimated maps from teach runs that also look back from every frame (a rear camera)
     back_views: bool = False
+    # VLAD-PR's position between PnP fixes: "odometry" (rows say so) or "off" (rows lack it)
+    track: str = TRACK
     # the refinement's free-path fallback (methods that refine); "off": the paper's alone
     path_fallback: str = "off"
     # the refinement with nothing free in any direction: "stop" (rows lack it) or "turn"
@@ -67,6 +70,8 @@ class BenchOptions:
             raise ValueError(f"place={self.place!r}: choose gt or vlad")
         if self.back_views and self.perception != "estimated":
             raise ValueError("back_views: the estimated maps' teach runs only (perception gt)")
+        if self.track not in ("off", "odometry"):
+            raise ValueError(f"track={self.track!r}: choose odometry or off")
         if self.association not in ("features", "depth", "truth"):
             raise ValueError(f"association={self.association!r}: choose features, depth or truth")
         if self.perception == "estimated" and (self.distributed or self.scene_version < 2):
@@ -204,6 +209,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
         scene_version=opts.scene_version,
         perception=opts.perception,
         place=opts.place,
+        track=opts.track,
         path_fallback=opts.path_fallback,
         trapped=opts.trapped,
         escape=opts.escape,
@@ -285,6 +291,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
             out["association"] = opts.association
         if opts.back_views:
             out["back_views"] = True
+        if opts.place == "vlad" and opts.track != "off":
+            out["track"] = opts.track
     if method.refine and opts.path_fallback != "off":
         out["path_fallback"] = opts.path_fallback
     if method.refine and opts.trapped != "stop":
@@ -351,6 +359,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 row.get("place", "gt"),
                 row.get("association", "features"),
                 row.get("back_views", False),
+                row.get("track", "off"),
             )
             ours = (
                 opts.scene_version,
@@ -359,15 +368,16 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 opts.place,
                 opts.association if opts.perception != "gt" else "features",
                 opts.back_views,  # refused with GT perception
+                opts.track if opts.perception != "gt" and opts.place == "vlad" else "off",
             )
             _same_environment(results, row, opts)
             if theirs != ours:
                 raise SystemExit(
                     f"{results} holds rows of scene version {theirs[0]} / localiser "
                     f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}, association "
-                    f"{theirs[4]}, back views {theirs[5]}); this run is version {ours[0]} / "
-                    f"{ours[1]} / {ours[2]} (place {ours[3]}, association {ours[4]}, back "
-                    f"views {ours[5]}): use another --out"
+                    f"{theirs[4]}, back views {theirs[5]}, track {theirs[6]}); this run is "
+                    f"version {ours[0]} / {ours[1]} / {ours[2]} (place {ours[3]}, association "
+                    f"{ours[4]}, back views {ours[5]}, track {ours[6]}): use another --out"
                 )
             _same_refinement(results, row, opts)
     return keys

@@ -65,6 +65,12 @@ def bench(
     back_views: bool = typer.Option(
         False, help="estimated maps from teach runs that also look back from every frame"
     ),
+    track: str = typer.Option(
+        "odometry",
+        help="VLAD-PR's position (IR_PERCEPTION_TRACK): odometry (carried by the commands from "
+        "one PnP fix to the next; unverified picks give way to the image nearest it) or off "
+        "(the localised image's)",
+    ),
     path_fallback: str = typer.Option(
         "off",
         help="the BEV refinement's free-path fallback (IR_SAFETY_PATH_FALLBACK): off (the "
@@ -128,6 +134,7 @@ def bench(
             place=place,
             association=association,
             back_views=back_views,
+            track=track,
             path_fallback=path_fallback,
             trapped=trapped,
             escape=escape,

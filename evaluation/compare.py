@@ -73,6 +73,7 @@ SETTINGS = (
     "place",
     "association",
     "back_views",
+    "track",
     "path_fallback",
     "trapped",
     "escape",

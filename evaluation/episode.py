@@ -17,7 +17,7 @@ from services.sim.logic import SimLogic
 from services.sim.world import Simulator
 from shared import keys
 from shared.inproc import InProcess
-from shared.messages import Guidance, SimTruth, VelocityCommand, Waypoints
+from shared.messages import Guidance, PerceptionObjects, SimTruth, VelocityCommand, Waypoints
 from shared.service import ServiceCore
 
 MAX_STEPS = 300
@@ -36,6 +36,8 @@ class StepRecord:
     raw_waypoint: tuple[float, float]
     refined_waypoint: tuple[float, float]
     reason: str = ""  # the safety layer's for the command (free, rotate, escape, ...)
+    # the pose perception estimated for the step's frame (x, y, yaw); None where none was made
+    estimated_pose: tuple[float, float, float] | None = None
 
 
 @dataclass
@@ -167,6 +169,7 @@ def episode_result(
 def _record(truth: SimTruth, out: list, cmd: VelocityCommand | None) -> StepRecord:
     g = next((m for _, m in out if isinstance(m, Guidance)), None)
     wp = next((m for _, m in out if isinstance(m, Waypoints)), None)
+    seen = next((m for _, m in out if isinstance(m, PerceptionObjects)), None)
     return StepRecord(
         pose=tuple(float(x) for x in truth.pose),
         v=cmd.v if cmd else 0.0,
@@ -178,6 +181,7 @@ def _record(truth: SimTruth, out: list, cmd: VelocityCommand | None) -> StepReco
         raw_waypoint=tuple(cmd.raw_waypoint) if cmd else (0.0, 0.0),
         refined_waypoint=tuple(cmd.refined_waypoint) if cmd else (0.0, 0.0),
         reason=cmd.reason if cmd else "no_cmd",
+        estimated_pose=tuple(float(x) for x in seen.pose) if seen is not None else None,
     )
 
 

@@ -10,7 +10,7 @@ from evaluation.methods import Method
 from services.controller.config import ControllerConfig
 from services.controller.logic import ControllerLogic
 from services.perception.__main__ import logic_for
-from services.perception.config import PerceptionConfig
+from services.perception.config import TRACK, PerceptionConfig
 from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
@@ -34,6 +34,7 @@ class StackOptions:
     scene_version: int = 1  # the scenes' generator version: picks the weights trained on them
     perception: str = "gt"  # "estimated": RGB + depth only, the learned-perception pipeline
     place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) or "vlad" (VLAD-PR)
+    track: str = TRACK  # VLAD-PR's position between PnP fixes: "odometry" or "off"
     # the refinement's free-path fallback (methods that refine): "off" = the paper's alone
     path_fallback: str = "off"
     trapped: str = "stop"  # the refinement with nothing free anywhere: stop or turn
@@ -104,6 +105,7 @@ def service_settings(
         "map_path": str(map_path),
         "structure_ids": list(opts.structure_ids),
         "localize": opts.localize,
+        "track": opts.track,
     }
     planner = {
         "map_path": str(map_path),

@@ -14,6 +14,9 @@ from shared.service import ServiceConfig
 WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
 
 
+TRACK = "odometry"  # estimated VLAD-PR's position between PnP fixes (PerceptionConfig.track)
+
+
 class PerceptionConfig(ServiceConfig):
     model_config = SettingsConfigDict(env_prefix="IR_PERCEPTION_", extra="ignore")
 
@@ -48,3 +51,11 @@ class PerceptionConfig(ServiceConfig):
     # frame's depth, where it has >= 20 inliers, an upright camera at the right height, within
     # 3 m). On validation scenes 900-911 the closed loop did not change: off by default
     position: Literal["image", "pnp"] = "image"
+    # estimated mode, VLAD-PR: "odometry" carries the position by the commands from one PnP
+    # fix to the next (the robot's offset from its localised image, as position="pnp"), and
+    # where VLAD-PR's pick has fewer verified matches than a yaw needs (15; most frames turned
+    # away from the teach run's views) localises to the map image nearest it. On validation
+    # scenes 900-911 (IntentReact, 48 episodes): SR 50.0 -> 60.4, paired +10.4 [+0.0, +20.8],
+    # SPL +8.1 [+0.8, +16.3]. "off": the localised image's position, the search's pick. GT-PR
+    # (an evaluation setting) keeps the paper's: the image nearest the true position, its pose
+    track: Literal["off", "odometry"] = TRACK

@@ -46,7 +46,7 @@ class EstimatedPerceptionLogic(MapLogic):
             keys.FRAME: (CameraFrame, "latest"),
             keys.GOAL: (Goal, "fifo"),
             keys.GUIDANCE: (Guidance, "latest"),
-            keys.CMD: (VelocityCommand, "latest"),  # its turn rate carries the yaw
+            keys.CMD: (VelocityCommand, "latest"),  # odometry: carries the yaw (and position)
         }
         if cfg.place == "gt":
             self.inputs[keys.SIM_TRUTH] = (SimTruth, "latest")
@@ -58,7 +58,7 @@ class EstimatedPerceptionLogic(MapLogic):
         self.last_error = ""
         self.truth: SimTruth | None = None
         self.subgoal = -1
-        self._w = 0.0  # the latest commanded turn rate, rad/s
+        self._v, self._w = 0.0, 0.0  # the latest commanded speed (m/s) and turn rate (rad/s)
         self._last: tuple[str, float] | None = None  # (episode, stamp) of the previous frame
         self._started = 0.0  # the episode's first frame stamp
         self._measured = False  # a yaw was accepted this episode
@@ -84,6 +84,7 @@ class EstimatedPerceptionLogic(MapLogic):
             associate_window=self.cfg.associate_window,
             min_score=self.cfg.min_score,
             position=self.cfg.position,
+            track=self.cfg.track,
         )
         self.last_error = ""
         log.info(
@@ -109,7 +110,7 @@ class EstimatedPerceptionLogic(MapLogic):
             return []
         if key == keys.CMD:
             assert isinstance(msg, VelocityCommand)
-            self._w = float(msg.w)
+            self._v, self._w = float(msg.v), float(msg.w)
             return []
         assert isinstance(msg, CameraFrame)
         if msg.rgb is None:
@@ -125,12 +126,13 @@ class EstimatedPerceptionLogic(MapLogic):
             if self.truth is None:
                 raise Reject("no_truth", "GT-PR localises by sim/truth; none has arrived yet")
             truth_pose = self.truth.pose
-        turned = 0.0
+        turned = moved = 0.0
         if self._last is None or self._last[0] != frame.episode_id or frame.stamp < self._last[1]:
             self.pipeline.reset()  # a new episode (or time went back): nothing to carry
             self._started, self._measured = frame.stamp, False
         else:
-            turned = self._w * min(frame.stamp - self._last[1], 1.0)
+            dt = min(frame.stamp - self._last[1], 1.0)
+            turned, moved = self._w * dt, self._v * dt
         self._last = (frame.episode_id, frame.stamp)
         est = self.pipeline(
             frame.rgb,
@@ -140,6 +142,7 @@ class EstimatedPerceptionLogic(MapLogic):
             truth_pose=truth_pose,
             subgoal=self.subgoal,
             turned=turned,
+            moved=moved,
         )
         self.stage_ms = est.ms
         self._measured |= est.yaw_from != "fallback"
@@ -163,6 +166,7 @@ class EstimatedPerceptionLogic(MapLogic):
             "error": self.last_error,
             "yaw_from": dict(self.pipeline.counts) if self.pipeline else {},
             "position_from": dict(self.pipeline.position_counts) if self.pipeline else {},
+            "place_from": dict(self.pipeline.place_counts) if self.pipeline else {},
             "stage_ms": {k: round(v, 1) for k, v in self.stage_ms.items()},
         }
 

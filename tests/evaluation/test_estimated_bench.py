@@ -6,14 +6,19 @@ perception is never resumed by another."""
 from __future__ import annotations
 
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from evaluation.bench import BenchOptions, _Worker, done_keys, run_job
+from evaluation.bench import BenchOptions, _Worker, done_keys, run_job, traced_job
 from evaluation.experiments import Job
 from services.perception.estimated.mapfeatures import features_path
 from shared.mapfile import load_map
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+from localisation_error import pose_errors  # noqa: E402
 
 SEED = 900  # a validation scene: the smoke runs the estimated pipeline, it scores nothing
 
@@ -41,11 +46,22 @@ def test_estimated_episodes_drive_on_estimated_maps(
         association=association,
         back_views=back_views,
     )
-    row = run_job(Job("main", "intentreact", SEED, "imitate"), opts)
+    row, res = traced_job(Job("main", "intentreact", SEED, "imitate"), opts, record=True)
+    assert row == {
+        **run_job(Job("main", "intentreact", SEED, "imitate"), opts),
+        "wall_s": row["wall_s"],
+    }
     assert "error" not in row, row
+    # every step records the pose perception estimated beside the true one
+    errors = pose_errors(
+        [s.pose for s in res.trajectory], [s.estimated_pose for s in res.trajectory]
+    )
+    assert len(errors["position_m"]) == len(res.trajectory)
+    assert np.median(errors["position_m"]) < 3.0, errors  # loose: the localised place is near
     assert row["perception"] == "estimated" and row["place"] == place
     assert row.get("association", "features") == association
     assert row.get("back_views", False) == back_views
+    assert row.get("track") == ("odometry" if place == "vlad" else None)  # GT-PR: the paper's
     assert row["steps"] == 40 or row["success"], row
     assert row["travelled"] > 0.5, row  # it drove
     kind = ("" if association == "features" else f"{association}-") + ("back3-" * back_views)
@@ -69,6 +85,7 @@ def test_rows_of_another_perception_are_not_resumed(tmp_path):
         "localize": "position",
         "perception": "estimated",
         "place": "vlad",
+        "track": "odometry",
     }
     results.write_text(json.dumps(row) + "\n")
     est = BenchOptions(out_dir=tmp_path, scene_version=2, perception="estimated", place="vlad")
@@ -94,7 +111,9 @@ def test_rows_of_another_map_association_are_not_resumed(tmp_path):
 def test_rows_of_maps_with_back_views_are_not_resumed_without(tmp_path):
     results = tmp_path / "results.jsonl"
     row = {"key": "k", "scene_version": 2, "localize": "position", "perception": "estimated"}
-    results.write_text(json.dumps({**row, "place": "vlad", "back_views": True}) + "\n")
+    results.write_text(
+        json.dumps({**row, "place": "vlad", "back_views": True, "track": "odometry"}) + "\n"
+    )
     est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
     assert done_keys(results, BenchOptions(**est, back_views=True)) == {"k"}
     with pytest.raises(SystemExit, match="back views True"):
@@ -103,8 +122,40 @@ def test_rows_of_maps_with_back_views_are_not_resumed_without(tmp_path):
         BenchOptions(out_dir=tmp_path, scene_version=2, back_views=True)  # GT maps: no
 
 
+def test_vlad_rows_made_without_odometry_tracking_are_not_resumed_with_it(tmp_path):
+    """VLAD-PR rows made before the position was tracked lack "track": another regime."""
+    results = tmp_path / "results.jsonl"
+    row = {"key": "k", "scene_version": 2, "localize": "position", "perception": "estimated"}
+    results.write_text(json.dumps({**row, "place": "vlad"}) + "\n")
+    est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
+    assert done_keys(results, BenchOptions(**est, track="off")) == {"k"}
+    with pytest.raises(SystemExit, match="track off\\); this run .* track odometry\\)"):
+        done_keys(results, BenchOptions(**est))
+    gt = tmp_path / "gt.jsonl"  # GT-PR rows never carry it: the paper's position
+    gt.write_text(json.dumps({**row, "place": "gt"}) + "\n")
+    assert done_keys(gt, BenchOptions(**{**est, "place": "gt"})) == {"k"}
+    with pytest.raises(ValueError, match="track='gps'"):
+        BenchOptions(**est, track="gps")
+
+
 def test_estimated_perception_is_refused_where_it_cannot_run(tmp_path):
     with pytest.raises(ValueError, match="version-2"):
         BenchOptions(out_dir=tmp_path, scene_version=1, perception="estimated")
     with pytest.raises(ValueError, match="place='x'"):
         BenchOptions(out_dir=tmp_path, scene_version=2, perception="estimated", place="x")
+
+
+def test_pose_errors_and_their_table_line():
+    truth = [(0.0, 0.0, 0.0), (1.0, 0.0, 3.1), (2.0, 0.0, 0.0)]
+    est = [(3.0, 4.0, 0.1), None, (2.0, 0.0, -3.1)]  # a frame without an estimate is left out
+    e = pose_errors(truth, est)
+    assert e["position_m"] == pytest.approx([5.0, 0.0])
+    assert e["yaw_deg"] == pytest.approx([5.7296, 177.6169], abs=1e-3)  # wrapped
+    from localisation_error import summary
+
+    rows = [{"track": "odometry", "success": True, **e}, {"track": "off", "error": "x"}]
+    assert (
+        summary(rows, "odometry")
+        == "| odometry | 1 | 2 | 2.50 / 4.50 | 50 % | 91.7 / 160.4 | 100.0 |"
+    )
+    assert summary(rows, "off") == "| off | 0 | – | – | – | – | – |"

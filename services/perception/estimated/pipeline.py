@@ -9,6 +9,7 @@ does with instance ids."""
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
@@ -73,12 +74,19 @@ class EstimatedPerception:
         min_inliers: int = 15,
         mutual: bool = True,
         position: str = "image",
+        track: str = "off",
     ) -> None:
         """`position`: "image" = the localised map image's position (the paper's); "pnp" =
         that image's pose moved by the robot's offset from it, PnP of the matches with the
-        frame's depth, where accepted (else the image's)."""
+        frame's depth, where accepted (else the image's). `track`: "odometry" = the position is
+        carried by the odometry from one PnP fix to the next (a map image's is no fix:
+        VLAD-PR's picks lie up to metres from the robot), and where VLAD-PR's pick is verified
+        by fewer than `min_inliers` matches the map image nearest that position is the
+        localised one. VLAD-PR only: GT-PR (a truth pose given) keeps the paper's."""
         if position not in ("image", "pnp"):
             raise ValueError(f"position={position!r}: choose image or pnp")
+        if track not in ("off", "odometry"):
+            raise ValueError(f"track={track!r}: choose off or odometry")
         if len(map_features) != topo.num_images:
             raise ValueError(
                 f"{len(map_features)} feature sets for a map of {topo.num_images} images"
@@ -91,6 +99,7 @@ class EstimatedPerception:
         self.min_inliers = min_inliers
         self.mutual = mutual
         self.position = position
+        self.track = track
         self.index: PlaceIndex | None = None
         if vocabulary is not None:
             self.index = PlaceIndex(vocabulary, topo.intrinsics)
@@ -101,12 +110,14 @@ class EstimatedPerception:
         self._labels: dict[int, np.ndarray] = {}
         self.calibrator = YawOffsetCalibrator()
         self._yaw: float | None = None  # the last yaw, carried by odometry between estimates
+        self._xy: tuple[float, float] | None = None  # the last position (track="odometry")
         self.counts: dict[str, int] = {}
         self.position_counts: dict[str, int] = {}  # position="pnp": accepted, else the image's
+        self.place_counts: dict[str, int] = {}  # track="odometry": "place" | "odometry" frames
 
     def reset(self) -> None:
-        """A new episode: no yaw to carry, a fresh calibration."""
-        self._yaw = None
+        """A new episode: no yaw or position to carry, a fresh calibration."""
+        self._yaw = self._xy = None
         self.calibrator = YawOffsetCalibrator()
 
     def map_labels(self, image: int) -> np.ndarray:
@@ -122,14 +133,24 @@ class EstimatedPerception:
         self, feats: Features, truth_pose: Sequence[float] | None, intrinsics: tuple
     ) -> tuple[int, dict[int, tuple[np.ndarray, Verification]]]:
         """The map image, and the verified matches with the map images VLAD-PR re-ranked
-        (reused by the association when the camera is the map's)."""
+        (reused by the association when the camera is the map's). With `track`, a pick
+        verified by fewer than `min_inliers` matches gives way to the map image nearest the
+        position carried by odometry."""
         if truth_pose is not None:  # GT-PR: the nearest map image by position
             return nearest_image(self.topo.image_poses, truth_pose, heading_weight=0.0), {}
         if self.index is None:
             raise ValueError("no place recognition: give a vocabulary or a truth pose (GT-PR)")
         place = self.index.query(feats)
         same_camera = tuple(intrinsics) == tuple(self.index.intrinsics)
-        return place.best, place.checks if same_camera else {}
+        checks = place.checks if same_camera else {}
+        if self.track == "odometry" and self._xy is not None:
+            weak = place.inliers.size == 0 or int(place.inliers[0]) < self.min_inliers
+            kind = "odometry" if weak else "place"
+            self.place_counts[kind] = self.place_counts.get(kind, 0) + 1
+            if weak:
+                near = nearest_image(self.topo.image_poses, (*self._xy, 0.0), heading_weight=0.0)
+                return near, checks
+        return place.best, checks
 
     def __call__(
         self,
@@ -140,10 +161,11 @@ class EstimatedPerception:
         truth_pose: Sequence[float] | None = None,
         subgoal: int = -1,
         turned: float = 0.0,
+        moved: float = 0.0,
     ) -> FrameEstimate:
         """`truth_pose`: GT-PR localisation (evaluation only). `subgoal`: the planner's current
-        subgoal node, whose observed bearing calibrates the yaw fallback. `turned`: radians
-        the robot turned since the previous frame (odometry of the commands)."""
+        subgoal node, whose observed bearing calibrates the yaw fallback. `turned`, `moved`:
+        radians turned and metres driven since the previous frame (odometry of the commands)."""
         ms: dict[str, float] = {}
         t = time.perf_counter()
 
@@ -157,6 +179,13 @@ class EstimatedPerception:
         lap("segment")
         feats = extract_rootsift(rgb, contrast_threshold=CONTRAST)
         lap("features")
+        tracking = self.track == "odometry" and truth_pose is None  # GT-PR: the paper's
+        if self._xy is not None and self._yaw is not None:  # along the heading half way round
+            heading = self._yaw + turned / 2.0
+            self._xy = (
+                self._xy[0] + moved * math.cos(heading),
+                self._xy[1] + moved * math.sin(heading),
+            )
         loc, checked = self.localize(feats, truth_pose, intrinsics)
         lap("localize")
         ids = [int(i) for i in np.unique(labels) if i != 0]
@@ -186,11 +215,12 @@ class EstimatedPerception:
         matched = [next(nodes) if i in node_of else [] for i in ids]
         image_yaw = float(self.topo.image_poses[loc, 2])
         x, y = (float(v) for v in self.topo.image_poses[loc, :2])
+        fix: tuple[float, float] | None = None  # the robot's offset from the image, by PnP
         est = None
         if yaw_pts is not None:
             pm, pf, ver = yaw_pts
             est = estimate_yaw(pm, pf, intrinsics, self.min_inliers, verification=ver)
-            if self.position == "pnp":
+            if self.position == "pnp" or tracking:
                 off = relative_position(  # every ratio-tested match: PnP's RANSAC verifies
                     pm,
                     pf,
@@ -204,7 +234,12 @@ class EstimatedPerception:
                 key = "pnp" if off.accepted else "image"
                 self.position_counts[key] = self.position_counts.get(key, 0) + 1
                 if off.accepted:
-                    x, y = offset_position(tuple(self.topo.image_poses[loc]), off)
+                    fix = offset_position(tuple(self.topo.image_poses[loc]), off)
+        if fix is not None:
+            x, y = fix
+        elif tracking and self._xy is not None:
+            x, y = self._xy  # carried since the last fix: a map image is no position fix
+        self._xy = (x, y)
         if self._yaw is not None:
             self._yaw = wrap_angle(self._yaw + turned)
         if est is not None and est.accepted:

@@ -258,3 +258,40 @@ def test_pnp_position_moves_the_robot_off_its_map_image_where_it_is_measured(wor
     assert all(abs(e - math.hypot(*OFFSET[:2])) < 0.25 for e in image_err), image_err
     assert sum(p.position_counts.values()) == len(world["frames"])
     assert sum(p.counts.values()) == len(world["frames"])
+
+
+def test_with_odometry_tracking_the_position_is_carried_from_one_pnp_fix_to_the_next(world):
+    """track="odometry": a frame PnP places is put there (near the truth, not at its map
+    image); a frame with nothing to verify (black: no keypoints) where the fix moved by the
+    odometry says, localised to the map image nearest that; without tracking it takes the
+    search's unverified pick and that image's position."""
+    vocab = load_vocabulary(world["cfg"].vocabulary)
+    topo = world["topo"]
+    tracked = EstimatedPerception(topo, world["feats"], world["seg"], vocab, track="odometry")
+    for pose, obs in world["frames"]:  # noqa: B007 (a frame PnP places, with a measured yaw)
+        tracked.reset()
+        tracked.position_counts.clear()
+        first = tracked(obs.rgb, obs.depth, 0.4, obs.intrinsics)
+        if tracked.position_counts.get("pnp") and first.yaw_from not in ("fallback", "odometry"):
+            break
+    assert tracked.position_counts.get("pnp") == 1
+    assert math.dist(first.pose[:2], pose[:2]) < 0.1  # the image's own is 0.22 m off
+    assert tracked.place_counts == {}  # nothing carried yet: the first frame is the search's
+    x, y, yaw = first.pose
+    black = np.zeros_like(obs.rgb)
+    nxt = tracked(black, obs.depth, 0.4, obs.intrinsics, turned=0.0, moved=1.0)
+    assert nxt.pose[:2] == pytest.approx((x + math.cos(yaw), y + math.sin(yaw)))
+    dist = np.hypot(topo.image_poses[:, 0] - nxt.pose[0], topo.image_poses[:, 1] - nxt.pose[1])
+    assert nxt.localized == int(np.argmin(dist))
+    assert tracked.place_counts == {"odometry": 1}
+    again = tracked(obs.rgb, obs.depth, 0.4, obs.intrinsics)  # verified and placed again
+    assert again.localized == first.localized and again.pose[:2] == pytest.approx((x, y))
+    assert tracked.place_counts == {"odometry": 1, "place": 1}
+    plain = EstimatedPerception(topo, world["feats"], world["seg"], vocab)
+    plain(obs.rgb, obs.depth, 0.4, obs.intrinsics)
+    blind = plain(black, obs.depth, 0.4, obs.intrinsics, moved=1.0)
+    assert blind.pose[:2] == pytest.approx(tuple(topo.image_poses[blind.localized, :2]))
+    truth = tracked(black, obs.depth, 0.4, obs.intrinsics, truth_pose=pose, moved=1.0)
+    assert truth.pose[:2] == pytest.approx(tuple(topo.image_poses[truth.localized, :2]))  # GT-PR
+    with pytest.raises(ValueError, match="track='gps'"):
+        EstimatedPerception(topo, world["feats"], world["seg"], vocab, track="gps")
