@@ -192,12 +192,18 @@ def test_the_logic_turns_the_yaw_by_the_commanded_rate_within_an_episode(world):
         if logic.stats_extra()["yaw_from"].get("fallback", 0) == 0 and first.localized_image >= 0:
             break
         logic.pipeline.counts.clear()
-    logic.handle(keys.CMD, VelocityCommand(v=0.0, w=0.5), 0.0)
+    logic.handle(keys.CMD, VelocityCommand(v=0.4, w=0.5), 0.0)
     black = CameraFrame(
         seq=2, stamp=0.5, rgb=np.zeros_like(obs.rgb), depth=obs.depth, intrinsics=obs.intrinsics
     )
     ((_, nxt),) = logic.handle(keys.FRAME, black, 0.5)  # 0.5 s after the first frame
     assert nxt.pose[2] == pytest.approx(first.pose[2] + 0.5 * 0.5)
+    # and, VLAD-PR's default, the position by the commanded speed: 0.2 m half way round
+    heading = first.pose[2] + 0.5 * 0.5 / 2
+    assert nxt.pose[:2] == pytest.approx(
+        (first.pose[0] + 0.2 * math.cos(heading), first.pose[1] + 0.2 * math.sin(heading))
+    )
+    assert logic.stats_extra()["place_from"].get("odometry") == 1
     black.episode_id = "another"
     logic.handle(keys.FRAME, black, 0.6)
     assert logic.stats_extra()["yaw_from"].get("fallback", 0) == 1  # nothing carried over
