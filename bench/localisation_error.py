@@ -26,6 +26,7 @@ from evaluation import bench  # noqa: E402
 from evaluation.experiments import Job  # noqa: E402
 from services.sim.episodes import TASKS  # noqa: E402
 from shared.conventions import parse_seeds  # noqa: E402
+from shared.geometry import wrap_angle  # noqa: E402
 
 SETTINGS = ("odometry", "off")
 
@@ -39,7 +40,7 @@ def pose_errors(truth: list, estimated: list) -> dict[str, list[float]]:
     t = np.array([p[0] for p in pairs], np.float64)
     e = np.array([p[1] for p in pairs], np.float64)
     d = np.hypot(e[:, 0] - t[:, 0], e[:, 1] - t[:, 1])
-    dyaw = np.degrees(np.abs(np.angle(np.exp(1j * (e[:, 2] - t[:, 2])))))
+    dyaw = np.degrees(np.abs(wrap_angle(e[:, 2] - t[:, 2])))
     return {"position_m": d.tolist(), "yaw_deg": dyaw.tolist()}
 
 

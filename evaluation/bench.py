@@ -4,6 +4,7 @@ run resumes where it stopped."""
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import multiprocessing as mp
@@ -310,10 +311,18 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
 
 def _environment(opts: BenchOptions, method: method_registry.Method) -> dict[str, str]:
     """The service settings this process's environment changes for `method`'s episodes
-    (`evaluation.stack.environment_overrides`)."""
+    (`evaluation.stack.environment_overrides`): once per method, perception and `IR_*`
+    environment, not once per row of a resumed file."""
+    ir = tuple(sorted((k, v) for k, v in os.environ.items() if k.upper().startswith("IR_")))
+    return dict(_environment_of(method.name, opts.perception, ir))
+
+
+@functools.lru_cache(maxsize=64)
+def _environment_of(method: str, perception: str, _ir: tuple) -> tuple[tuple[str, str], ...]:
     from evaluation.stack import StackOptions, environment_overrides
 
-    return environment_overrides(method, StackOptions(perception=opts.perception))
+    found = environment_overrides(method_registry.get(method), StackOptions(perception=perception))
+    return tuple(found.items())
 
 
 def environment_notes(jobs: list[Job], opts: BenchOptions) -> list[str]:
