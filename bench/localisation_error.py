@@ -6,7 +6,10 @@ off, the yaw error p50 / p90, and the episodes' SR. Each setting drives its own 
 (the estimated pose steers the robot), so the frames differ as the trajectories do.
 
     .venv/bin/python bench/localisation_error.py [--seeds 900-902] [--tasks imitate,shortcut]
-        [--place vlad|gt] [--out runs/localisation_error]
+        [--place vlad|gt] [--base-error 0.05] [--out runs/localisation_error]
+
+`--base-error`: the simulated base strays from its commands by that relative sigma
+(services/sim/base_error.py), so the odometry the position is carried by drifts.
 
 Tune on validation scenes (< 100000); report on evaluation scenes.
 """
@@ -76,6 +79,9 @@ def main() -> None:
     ap.add_argument("--place", choices=("vlad", "gt"), default="vlad")
     ap.add_argument("--settings", default=",".join(SETTINGS), help="track settings to run")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--base-error", type=float, default=0.0, help="the base's relative error (0: exact)"
+    )
     ap.add_argument("--out", type=Path, default=REPO / "runs" / "localisation_error")
     a = ap.parse_args()
     tasks = [t.strip() for t in a.tasks.split(",") if t.strip()]
@@ -96,11 +102,15 @@ def main() -> None:
             place=a.place,
             track=setting,
             workers=1,
+            base_error=a.base_error,
         )
         for seed in parse_seeds(a.seeds):
             work += [(Job("main", "intentreact", seed, t), opts) for t in tasks]
     results = bench.map_traced(_one, work, a.workers, a.out / "errors.jsonl", "episodes")
-    print(f"IntentReact, estimated perception ({a.place.upper()}-PR), {a.seeds} x {a.tasks}")
+    print(
+        f"IntentReact, estimated perception ({a.place.upper()}-PR), {a.seeds} x {a.tasks}, "
+        f"base error {a.base_error}"
+    )
     print(
         "| track | episodes | frames | position error p50 / p90 m | over 2 m | yaw error p50 / p90 deg | SR % |"
     )

@@ -55,6 +55,8 @@ class BenchOptions:
     escape_memory_s: float = ESCAPE_MEMORY_S
     # the networks' weights from here (same file names); None: the shipped weights/v<N>/
     weights_dir: Path | None = None
+    # how far the simulated base strays from its commands (relative sigma; rows of 0 lack it)
+    base_error: float = 0.0
 
     def __post_init__(self) -> None:
         if self.path_fallback not in ("off", "stuck", "blocked"):
@@ -85,6 +87,8 @@ class BenchOptions:
             raise ValueError(f"scene_version={self.scene_version!r}: choose 1 or 2")
         if not self.escape_memory_s >= 0:
             raise ValueError(f"escape_memory_s={self.escape_memory_s!r}: must be >= 0 seconds")
+        if not 0.0 <= self.base_error <= 0.5:
+            raise ValueError(f"base_error={self.base_error!r}: a relative sigma in [0, 0.5]")
         if self.weights_dir is not None and not Path(self.weights_dir).is_dir():
             raise ValueError(f"weights_dir={str(self.weights_dir)!r}: no such directory")
 
@@ -231,6 +235,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
             opts.out_dir / "logs",
             scene_version=opts.scene_version,
             goal_object=goal,
+            base_error=opts.base_error,
         )
     else:
         stack = build_stack(
@@ -254,6 +259,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
                 opts.max_steps,
                 rgb=opts.perception == "estimated",
                 truth=opts.perception == "gt",
+                base_error=opts.base_error,
             ),
             method.name,
             job.experiment,
@@ -304,6 +310,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
             out["escape_toward"] = opts.escape_toward
         if opts.escape_toward == "path" and opts.escape_memory_s > 0:
             out["escape_memory_s"] = opts.escape_memory_s
+    if opts.base_error > 0:
+        out["base_error"] = opts.base_error
     if env := _environment(opts, method):
         out["env"] = env
     return out
@@ -369,6 +377,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 row.get("association", "features"),
                 row.get("back_views", False),
                 row.get("track", "off"),
+                row.get("base_error", 0.0),
             )
             ours = (
                 opts.scene_version,
@@ -378,15 +387,17 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 opts.association if opts.perception != "gt" else "features",
                 opts.back_views,  # refused with GT perception
                 opts.track if opts.perception != "gt" and opts.place == "vlad" else "off",
+                opts.base_error,
             )
             _same_environment(results, row, opts)
             if theirs != ours:
                 raise SystemExit(
                     f"{results} holds rows of scene version {theirs[0]} / localiser "
                     f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}, association "
-                    f"{theirs[4]}, back views {theirs[5]}, track {theirs[6]}); this run is "
-                    f"version {ours[0]} / {ours[1]} / {ours[2]} (place {ours[3]}, association "
-                    f"{ours[4]}, back views {ours[5]}, track {ours[6]}): use another --out"
+                    f"{theirs[4]}, back views {theirs[5]}, track {theirs[6]}, base error "
+                    f"{theirs[7]}); this run is version {ours[0]} / {ours[1]} / {ours[2]} "
+                    f"(place {ours[3]}, association {ours[4]}, back views {ours[5]}, track "
+                    f"{ours[6]}, base error {ours[7]}): use another --out"
                 )
             _same_refinement(results, row, opts)
     return keys

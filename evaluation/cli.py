@@ -1,4 +1,4 @@
-"""`intentreact bench`, `intentreact demo` and `intentreact map show`."""
+"""`intentreact bench`, `report`, `compare`, `demo` and `map show` / `map build`."""
 
 from __future__ import annotations
 
@@ -97,6 +97,14 @@ def bench(
         help="seconds of seen floor and obstacles the path escape plans over "
         "(IR_SAFETY_ESCAPE_MEMORY_S; 0: only what the current frame shows)",
     ),
+    base_error: float = typer.Option(
+        0.0,
+        min=0.0,
+        max=0.5,
+        help="how far the simulated base strays from its commands, a relative sigma "
+        "(IR_SIM_BASE_ERROR): per-episode scale and curvature errors and per-step slip, so "
+        "what integrates the commands drifts as on a real base; 0: it drives them exactly",
+    ),
     weights_dir: Path | None = typer.Option(
         None,
         help="read the networks' weights (the same file names) from here instead of the "
@@ -141,6 +149,7 @@ def bench(
             escape_toward=escape_toward,
             escape_memory_s=escape_memory,
             weights_dir=weights_dir,
+            base_error=base_error,
         )
         check_runnable(todo, opts)  # before anything runs
     except ValueError as e:
@@ -254,6 +263,33 @@ def map_build(
         f"intra-image + {zero} same-object edges, {topo.num_images} images, "
         f"built in {dt * 1e3:.0f} ms ({dt * 1e3 / max(topo.num_images, 1):.2f} ms/frame)"
     )
+
+
+def report(
+    results: list[Path] = typer.Argument(
+        ...,
+        help="results.jsonl files of `intentreact bench`; a later file's row of the same "
+        "episode and setting replaces an earlier one's",
+    ),
+    out: Path = typer.Option(
+        Path("runs/report"), help="tables.md and the plots their rows allow go here"
+    ),
+) -> None:
+    """Tables (with intervals and paired differences) and plots from one or more results
+    files, as `intentreact bench` writes them after a run: e.g. GT-PR rows of one run beside
+    the VLAD-PR rows of another."""
+    from evaluation import report as rep
+
+    try:
+        rows = [r for path in results for r in rep.load_rows(path)]
+    except FileNotFoundError as e:
+        raise typer.BadParameter(str(e), param_hint="RESULTS") from e
+    rows = rep.merge_rows(rows)
+    if not rows:
+        raise typer.BadParameter(f"no result rows in {', '.join(map(str, results))}")
+    for path in rep.write_report(rows, out):
+        typer.echo(f"wrote {path}")
+    typer.echo((out / "tables.md").read_text())
 
 
 def compare(

@@ -74,6 +74,7 @@ SETTINGS = (
     "association",
     "back_views",
     "track",
+    "base_error",
     "path_fallback",
     "trapped",
     "escape",

@@ -67,10 +67,15 @@ class EpisodeResult:
 
 
 def sim_config(
-    max_steps: int = MAX_STEPS, rgb: bool = False, scene_version: int = 1, truth: bool = True
+    max_steps: int = MAX_STEPS,
+    rgb: bool = False,
+    scene_version: int = 1,
+    truth: bool = True,
+    base_error: float = 0.0,
 ) -> SimServiceConfig:
     """The lock-step simulator service's settings for benchmark episodes; `truth`: instance
-    ids and pose in the camera frame (GT perception)."""
+    ids and pose in the camera frame (GT perception); `base_error`: how far the base strays
+    from its commands (services/sim/base_error.py)."""
     return SimServiceConfig(
         mode="lockstep",
         step_dt=CONTROL_DT,
@@ -78,6 +83,7 @@ def sim_config(
         send_rgb=rgb,
         send_truth=truth,
         scene_version=scene_version,
+        base_error=base_error,
         max_age_s=0.0,
     )
 
@@ -88,9 +94,11 @@ def sim_logic_for(
     max_steps: int = MAX_STEPS,
     rgb: bool = False,
     truth: bool = True,
+    base_error: float = 0.0,
 ) -> SimLogic:
     """The sim service's own logic over an already built world (reused per scene)."""
-    return SimLogic(sim_config(max_steps, rgb, sim.scene.version, truth), world=(sim, geo))
+    cfg = sim_config(max_steps, rgb, sim.scene.version, truth, base_error)
+    return SimLogic(cfg, world=(sim, geo))
 
 
 def run_episode(

@@ -43,17 +43,30 @@ CI_NOTE = (
     "episodes did not vary, not that the value is certain."
 )
 
-# estimated perception's settings in table order: (localiser, teach runs with back views)
-PERCEPTION_SETTINGS = (("gt", False), ("vlad", False), ("gt", True), ("vlad", True))
+# estimated perception's settings in table order: (localiser, teach runs with back views,
+# VLAD-PR's position between PnP fixes; rows made without tracking lack "track")
+PERCEPTION_SETTINGS = (
+    ("gt", False, "off"),
+    ("vlad", False, "off"),
+    ("vlad", False, "odometry"),
+    ("gt", True, "off"),
+    ("vlad", True, "off"),
+    ("vlad", True, "odometry"),
+)
+GT_PR = PERCEPTION_SETTINGS[0]
+PAIRED = ("sr", "spl")
 
 
-def _setting(row: dict) -> tuple[str, bool]:
-    return row.get("place", "gt"), bool(row.get("back_views", False))
+def _setting(row: dict) -> tuple[str, bool, str]:
+    return row.get("place", "gt"), bool(row.get("back_views", False)), row.get("track", "off")
 
 
-def _setting_label(setting: tuple[str, bool]) -> str:
-    place, back = setting
-    return {"gt": "GT-PR", "vlad": "VLAD-PR"}[place] + (", back views" if back else "")
+def _setting_label(setting: tuple[str, bool, str]) -> str:
+    place, back, track = setting
+    label = {"gt": "GT-PR", "vlad": "VLAD-PR"}[place]
+    if track == "odometry":
+        label += ", odometry between PnP fixes"
+    return label + (", back views" if back else "")
 
 
 # Grouping keys that are not plain row fields. The opposite sign is drawn per episode, so the
@@ -86,14 +99,39 @@ def load_rows(jsonl_path: str | Path) -> list[dict]:
             bad += 1
             log.warning("%s line %d skipped: missing %s", path, lineno, ", ".join(missing))
             continue
-        key = tuple(row.get(k) for k in ("experiment", "method", "episode_id"))
-        # the perception setting is part of what an episode is: one file may hold the
-        # GT-PR and the VLAD-PR runs of the same episodes, on maps with and without back views
-        setting = (row.get("perception", "gt"), *_setting(row))
-        rows[key + (row.get("heading_offset_deg"), row.get("noise_deg")) + setting] = row
+        rows[_row_key(row)] = row
     if bad:
         log.warning("%s: %d malformed line(s) skipped", path, bad)
     return list(rows.values())
+
+
+def _row_key(row: dict) -> tuple:
+    """What one episode of one method is: the perception setting is part of it (one file may
+    hold the GT-PR and the VLAD-PR runs of the same episodes, on maps with and without back
+    views, tracked or not), and so is a base that strays from its commands."""
+    key = tuple(row.get(k) for k in ("experiment", "method", "episode_id"))
+    setting = (row.get("perception", "gt"), *_setting(row), row.get("base_error", 0.0))
+    return key + (row.get("heading_offset_deg"), row.get("noise_deg")) + setting
+
+
+def merge_rows(rows: Iterable[dict]) -> list[dict]:
+    """Rows of several results files as one: a later row of the same episode replaces an
+    earlier one, as a resumed run's does in one file."""
+    return list({_row_key(r): r for r in rows}.values())
+
+
+def write_report(rows: list[dict], out_dir: str | Path) -> list[Path]:
+    """tables.md and each plot the rows allow (Opposite, intent noise, paired differences)."""
+    out = Path(out_dir)
+    written = [write_tables(rows, out / "tables.md")]
+    present = {r["experiment"] for r in rows}
+    if "opposite" in present:
+        written.append(plot_opposite(rows, out / "opposite.png"))
+    if "noise" in present:
+        written.append(plot_noise(rows, out / "noise.png"))
+    if present & {"main", "opposite"}:
+        written.append(plot_paired(rows, out / "paired.png"))
+    return written
 
 
 def _value(row: dict, key: str) -> object:
@@ -621,4 +659,53 @@ def learned_perception_table(rows: list[dict]) -> list[str]:
             if any(s is not None for s in line):
                 body.append([f"{m} ({_setting_label(setting)})"] + [_triple(s) for s in line])
     out = ["Cells: SR / SPL / SSPL (%). " + _n_line(s for s in cells.values()), ""]
-    return out + _table(["Method (localiser)", *(TASK_TITLES[t] for t in MAIN_TASKS)], body)
+    out += _table(["Method (localiser)", *(TASK_TITLES[t] for t in MAIN_TASKS)], body)
+    return out + ["", *_learned_paired(est)]
+
+
+def _learned_paired(est: list[dict]) -> list[str]:
+    """IntentReact in each perception setting minus each method with GT-PR on maps of the
+    same teach views (its own GT-PR row included), per task and over all, paired over the
+    episodes both ran."""
+    groups = group_rows(est, ("method", "setting", "task"))
+    body = []
+    for setting in PERCEPTION_SETTINGS:
+        ref = ("gt", setting[1], "off")  # GT-PR on the same maps
+        for b in MAIN_METHODS:
+            if (setting, b) == (ref, OURS):
+                continue
+            if line := _learned_line(groups, setting, b, ref):
+                body.append(line)
+    if not body:
+        return []
+    md = [
+        "Paired difference SR / SPL in points over the episodes both ran (N; episodes of only "
+        "one left out and counted); * = the 95% interval excludes 0.",
+        "",
+    ]
+    titles = [TASK_TITLES[t] for t in MAIN_TASKS]
+    return md + _table(["", *titles, "all tasks"], body)
+
+
+def _learned_line(groups: dict, setting: tuple, b: str, ref: tuple) -> list[str] | None:
+    """One line of `_learned_paired`: IntentReact in `setting` minus `b` in `ref`."""
+    if not any((OURS, setting, t) in groups for t in MAIN_TASKS) or not any(
+        (b, ref, t) in groups for t in MAIN_TASKS
+    ):
+        return None
+    cells = []
+    for task in (*MAIN_TASKS, None):
+        tasks = MAIN_TASKS if task is None else (task,)
+        ours = [r for t in tasks for r in groups.get((OURS, setting, t), [])]
+        theirs = [r for t in tasks for r in groups.get((b, ref, t), [])]
+        if not ours or not theirs:
+            cells.append(DASH)
+            continue
+        try:
+            sr, spl = (paired_difference(ours, theirs, m, intersect=True) for m in PAIRED)
+        except ValueError:  # no episode in common
+            cells.append(DASH)
+            continue
+        n = f"{spl.n}" + (f", {spl.unpaired} unpaired" if spl.unpaired else "")
+        cells.append(f"{_diff(sr)} / {_diff(spl)} ({n})")
+    return [f"{OURS} ({_setting_label(setting)}) − {b} ({_setting_label(ref)})", *cells]

@@ -33,6 +33,7 @@ COMMANDS: list[tuple[str, str, str]] = [
     ("bench", "evaluation.cli", "bench"),
     ("demo", "evaluation.cli", "demo"),
     ("compare", "evaluation.cli", "compare"),
+    ("report", "evaluation.cli", "report"),
     ("replay", "recording.cli", "replay"),
     ("teleop", "recording.cli", "teleop"),
 ]

@@ -27,6 +27,9 @@ class SimServiceConfig(ServiceConfig):
     resend_s: float = Field(1.0, gt=0)  # lock-step: re-send the frame when no command came
     wait_for_reset: bool = False  # lock-step: publish nothing until the first SimReset
     max_steps: int = Field(300, gt=0)
+    # how far the base strays from its commands (relative sigma, services/sim/base_error.py):
+    # 0 drives them exactly; e.g. 0.05 tests what integrates the commands against drift
+    base_error: float = Field(0.0, ge=0.0, le=0.5)
     send_rgb: bool = True
     # false: the camera frame carries RGB + depth only, as a real robot's camera; the true
     # pose and instance ids stay on sim/truth, for evaluation (estimated perception)

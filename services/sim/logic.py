@@ -12,6 +12,7 @@ from collections import deque
 
 import numpy as np
 
+from services.sim.base_error import BaseError
 from services.sim.config import SimServiceConfig
 from services.sim.episodes import Episode, make_episodes, opposite_episode
 from services.sim.geodesic import Geodesic
@@ -92,6 +93,7 @@ class SimLogic(Logic):
         self.done = False
         self._cmd, self._cmd_time = (0.0, 0.0), -np.inf
         self._applied = (0.0, 0.0)
+        self.base = BaseError(self.cfg.base_error, episode.episode_id)
 
     def observe(self, now: float) -> Out:
         """Render the current state: the frame and the truth (success, done) of this step."""
@@ -135,8 +137,9 @@ class SimLogic(Logic):
         return [(keys.FRAME, frame), (keys.SIM_TRUTH, truth)]
 
     def _advance(self, v: float, w: float, dt: float) -> None:
+        v, w = self.base.apply(v, w)
         res = self.sim.step(v, w, dt)
-        self._applied = (float(v), float(w))
+        self._applied = (v, w)
         self.step += 1
         self.seq += 1
         self.collisions += int(res.collided)

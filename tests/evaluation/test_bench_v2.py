@@ -333,3 +333,22 @@ def test_service_settings_from_the_environment_are_recorded_and_never_mixed(tmp_
     assert _regime(opts, tango)["env"] == {"IR_SAFETY_W_MAX": "1.5"}  # its base turns by it too
     monkeypatch.delenv("IR_SAFETY_W_MAX")
     assert done_keys(results, opts) == {"i"}
+
+
+def test_rows_driven_with_a_base_error_say_so_and_are_never_mixed(worker, tmp_path, monkeypatch):
+    """A base that strays from its commands is another regime: its rows name the error, the
+    episode differs from the exact base's, and neither file resumes the other."""
+    monkeypatch.setattr("evaluation.bench._W", worker)
+    job = Job("main", "intentreact", SEED, "imitate")
+    exact = run_job(job, BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=20))
+    drifting = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=20, base_error=0.1)
+    row = run_job(job, drifting)
+    assert "base_error" not in exact and row["base_error"] == 0.1
+    assert row["travelled"] != exact["travelled"]
+    results = tmp_path / "results.jsonl"
+    results.write_text(json.dumps(row) + "\n")
+    assert done_keys(results, drifting) == {row["key"]}
+    with pytest.raises(SystemExit, match="base error 0.1\\); this run .* base error 0.0\\)"):
+        done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2))
+    with pytest.raises(ValueError, match="base_error=0.9"):
+        BenchOptions(out_dir=tmp_path, base_error=0.9)

@@ -129,7 +129,7 @@ def test_vlad_rows_made_without_odometry_tracking_are_not_resumed_with_it(tmp_pa
     results.write_text(json.dumps({**row, "place": "vlad"}) + "\n")
     est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
     assert done_keys(results, BenchOptions(**est, track="off")) == {"k"}
-    with pytest.raises(SystemExit, match="track off\\); this run .* track odometry\\)"):
+    with pytest.raises(SystemExit, match="track off, .*; this run .* track odometry, "):
         done_keys(results, BenchOptions(**est))
     gt = tmp_path / "gt.jsonl"  # GT-PR rows never carry it: the paper's position
     gt.write_text(json.dumps({**row, "place": "gt"}) + "\n")

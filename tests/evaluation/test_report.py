@@ -295,7 +295,8 @@ def test_learned_perception_table_golden():
         row("main", "objectreact", "imitate", ok=True),  # GT perception: not in this table
     ]
     lines = learned_perception_table(rows)
-    body = [ln for ln in lines if ln.startswith("| ") and "Method" not in ln]
+    table = lines[: lines.index("", 2)]  # the cells; the paired differences follow
+    body = [ln for ln in table if ln.startswith("| ") and "Method" not in ln]
     assert body == [
         "| robohop (GT-PR) | 0.0 / 0.0 / 0.0 | – | – | – |",
         "| intentreact (GT-PR) | 50.0 / 25.0 / 50.0 | – | – | – |",
@@ -413,3 +414,57 @@ def test_bound_section_pairs_intentreact_with_the_expert_on_the_main_episodes(tm
     assert "| Imitate | tango |" not in section  # the main table pairs TANGO already
     plain = write_tables([r for r in rows if r["experiment"] == "main"], tmp_path / "p.md")
     assert "as a bound" not in plain.read_text()
+
+
+def test_tracked_vlad_rows_are_their_own_setting_paired_against_gt_pr(tmp_path):
+    """VLAD-PR rows tracked by odometry get their own line, and the learned-perception
+    section pairs each IntentReact setting with each GT-PR method over the same episodes."""
+    from evaluation.report import learned_perception_table
+
+    est = {"perception": "estimated"}
+    gt_ir = row("main", "intentreact", ok=False, dt=5.0, place="gt", **est)
+    gt_or = dict(gt_ir, method="objectreact", success=True, final_distance=0.0)
+    vlad = dict(gt_ir, place="vlad")  # the same episode, untracked: failed
+    tracked = dict(vlad, track="odometry", success=True, final_distance=0.0)
+    lines = learned_perception_table([gt_ir, gt_or, vlad, tracked])
+    assert "| intentreact (VLAD-PR) | 0.0 / 0.0 / 50.0 | – | – | – |" in lines
+    assert (
+        "| intentreact (VLAD-PR, odometry between PnP fixes) | 100.0 / 100.0 / 100.0 | – | – | – |"
+        in lines
+    )
+    paired = {ln.split(" | ")[0]: ln for ln in lines if " − " in ln}
+    assert paired["| intentreact (GT-PR) − objectreact (GT-PR)"].split(" | ")[1] == (
+        "-100.0 [-100.0, -100.0] * / -100.0 [-100.0, -100.0] * (1)"
+    )
+    line = paired["| intentreact (VLAD-PR, odometry between PnP fixes) − intentreact (GT-PR)"]
+    assert line.split(" | ")[1] == "+100.0 [+100.0, +100.0] * / +100.0 [+100.0, +100.0] * (1)"
+    assert line.split(" | ")[2] == "–"  # no Alt Goal rows
+    assert "| intentreact (GT-PR) − intentreact (GT-PR)" not in paired
+
+
+def test_report_merges_results_files_a_later_row_replacing_an_earlier(tmp_path):
+    from typer.testing import CliRunner
+
+    from intentreact.cli import build_app
+
+    est = {"perception": "estimated"}
+    methods = ("robohop", "tango", "objectreact", "intentreact")
+    gt = [row("main", m, ok=m == "objectreact", dt=5.0, place="gt", **est) for m in methods]
+    for r in gt[1:]:
+        r["episode_id"] = gt[0]["episode_id"]
+    vlad = dict(gt[-1], place="vlad", track="odometry", success=False)
+    again = dict(vlad, success=True, final_distance=0.0)  # a later run of that episode
+    a, b, c = (tmp_path / n for n in ("a.jsonl", "b.jsonl", "c.jsonl"))
+    a.write_text("".join(json.dumps(r) + "\n" for r in gt))
+    b.write_text(json.dumps(vlad) + "\n")
+    c.write_text(json.dumps(again) + "\n")
+    res = CliRunner().invoke(
+        build_app(), ["report", str(a), str(b), str(c), "--out", str(tmp_path / "rep")]
+    )
+    assert res.exit_code == 0, res.output
+    text = (tmp_path / "rep" / "tables.md").read_text()
+    learned = text.split("## Learned perception")[1]
+    assert "| intentreact (VLAD-PR, odometry between PnP fixes) | 100.0 / 100.0 / 100.0" in learned
+    assert (tmp_path / "rep" / "paired.png").exists()
+    missing = CliRunner().invoke(build_app(), ["report", str(tmp_path / "none.jsonl")])
+    assert missing.exit_code == 2 and "does not exist" in " ".join(missing.output.split())
