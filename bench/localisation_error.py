@@ -6,10 +6,12 @@ off, the yaw error p50 / p90, and the episodes' SR. Each setting drives its own 
 (the estimated pose steers the robot), so the frames differ as the trajectories do.
 
     .venv/bin/python bench/localisation_error.py [--seeds 900-902] [--tasks imitate,shortcut]
-        [--place vlad|gt] [--base-error 0.05] [--out runs/localisation_error]
+        [--place vlad|gt] [--base-error 0.05] [--settings odometry,calibrated,off]
+        [--out runs/localisation_error]
 
 `--base-error`: the simulated base strays from its commands by that relative sigma
-(services/sim/base_error.py), so the odometry the position is carried by drifts.
+(services/sim/base_error.py), so the odometry the position is carried by drifts;
+`calibrated` corrects the commanded turns by what the yaw fixes measured of the base.
 
 Tune on validation scenes (< 100000); report on evaluation scenes.
 """
@@ -27,11 +29,12 @@ sys.path.insert(0, str(REPO))
 
 from evaluation import bench  # noqa: E402
 from evaluation.experiments import Job  # noqa: E402
+from services.perception.config import TRACKS  # noqa: E402
 from services.sim.episodes import TASKS  # noqa: E402
 from shared.conventions import parse_seeds  # noqa: E402
 from shared.geometry import wrap_angle  # noqa: E402
 
-SETTINGS = ("odometry", "off")
+SETTINGS = ("odometry", "off")  # run by default; --settings may name any of TRACKS
 
 
 def pose_errors(truth: list, estimated: list) -> dict[str, list[float]]:
@@ -90,8 +93,8 @@ def main() -> None:
         if t not in TASKS:
             ap.error(f"--tasks: {t!r} is not a task; choose from {', '.join(TASKS)}")
     for s in settings:
-        if s not in SETTINGS:
-            ap.error(f"--settings: {s!r}; choose from {', '.join(SETTINGS)}")
+        if s not in TRACKS:
+            ap.error(f"--settings: {s!r}; choose from {', '.join(TRACKS)}")
     a.out.mkdir(parents=True, exist_ok=True)
     work = []
     for setting in settings:

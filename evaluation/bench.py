@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from evaluation import methods as method_registry
 from evaluation.experiments import Job, run_key
-from services.perception.config import TRACK
+from services.perception.config import TRACK, TRACKS
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, EscapeToward
 
 log = logging.getLogger("intentreact.bench")
@@ -73,8 +73,8 @@ class BenchOptions:
             raise ValueError(f"place={self.place!r}: choose gt or vlad")
         if self.back_views and self.perception != "estimated":
             raise ValueError("back_views: the estimated maps' teach runs only (perception gt)")
-        if self.track not in ("off", "odometry"):
-            raise ValueError(f"track={self.track!r}: choose odometry or off")
+        if self.track not in TRACKS:
+            raise ValueError(f"track={self.track!r}: choose one of {', '.join(TRACKS)}")
         if self.association not in ("features", "depth", "truth"):
             raise ValueError(f"association={self.association!r}: choose features, depth or truth")
         if self.perception == "estimated" and (self.distributed or self.scene_version < 2):

@@ -68,8 +68,9 @@ def bench(
     track: str = typer.Option(
         "odometry",
         help="VLAD-PR's position (IR_PERCEPTION_TRACK): odometry (carried by the commands from "
-        "one PnP fix to the next; unverified picks give way to the image nearest it) or off "
-        "(the localised image's)",
+        "one PnP fix to the next; unverified picks give way to the image nearest it), "
+        "calibrated (the same, the commanded turns corrected by what the yaw fixes measured) "
+        "or off (the localised image's)",
     ),
     path_fallback: str = typer.Option(
         "off",

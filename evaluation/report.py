@@ -49,9 +49,11 @@ PERCEPTION_SETTINGS = (
     ("gt", False, "off"),
     ("vlad", False, "off"),
     ("vlad", False, "odometry"),
+    ("vlad", False, "calibrated"),
     ("gt", True, "off"),
     ("vlad", True, "off"),
     ("vlad", True, "odometry"),
+    ("vlad", True, "calibrated"),
 )
 GT_PR = PERCEPTION_SETTINGS[0]
 PAIRED = ("sr", "spl")
@@ -66,6 +68,8 @@ def _setting_label(setting: tuple[str, bool, str]) -> str:
     label = {"gt": "GT-PR", "vlad": "VLAD-PR"}[place]
     if track == "odometry":
         label += ", odometry between PnP fixes"
+    elif track == "calibrated":
+        label += ", calibrated odometry between PnP fixes"
     return label + (", back views" if back else "")
 
 

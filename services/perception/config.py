@@ -15,6 +15,7 @@ WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
 
 
 TRACK = "odometry"  # estimated VLAD-PR's position between PnP fixes (PerceptionConfig.track)
+TRACKS = ("off", "odometry", "calibrated")
 
 
 class PerceptionConfig(ServiceConfig):
@@ -57,5 +58,7 @@ class PerceptionConfig(ServiceConfig):
     # away from the teach run's views) localises to the map image nearest it. On validation
     # scenes 900-911 (IntentReact, 48 episodes): SR 50.0 -> 60.4, paired +10.4 [+0.0, +20.8],
     # SPL +8.1 [+0.8, +16.3]. "off": the localised image's position, the search's pick. GT-PR
-    # (an evaluation setting) keeps the paper's: the image nearest the true position, its pose
-    track: Literal["off", "odometry"] = TRACK
+    # (an evaluation setting) keeps the paper's: the image nearest the true position, its pose.
+    # "calibrated": as "odometry", the commanded turns corrected by a gain and a curvature
+    # fitted to the stretches between yaw fixes (services/perception/estimated/odometry.py)
+    track: Literal["off", "odometry", "calibrated"] = TRACK

@@ -168,6 +168,19 @@ class EstimatedPerceptionLogic(MapLogic):
             "position_from": dict(self.pipeline.position_counts) if self.pipeline else {},
             "place_from": dict(self.pipeline.place_counts) if self.pipeline else {},
             "stage_ms": {k: round(v, 1) for k, v in self.stage_ms.items()},
+            "odometry": self._odometry_stats(),
+        }
+
+    def _odometry_stats(self) -> dict:
+        """track="calibrated": what the yaw fixes measured of the base this episode."""
+        if self.pipeline is None or self.cfg.track != "calibrated":
+            return {}
+        cal = self.pipeline.odometry
+        return {
+            "turn_gain": round(cal.gain, 4),
+            "curvature_rad_per_m": round(cal.curvature, 4),
+            "stretches": cal.stretches,
+            "rejected": cal.rejected,
         }
 
 

@@ -426,7 +426,12 @@ def test_tracked_vlad_rows_are_their_own_setting_paired_against_gt_pr(tmp_path):
     gt_or = dict(gt_ir, method="objectreact", success=True, final_distance=0.0)
     vlad = dict(gt_ir, place="vlad")  # the same episode, untracked: failed
     tracked = dict(vlad, track="odometry", success=True, final_distance=0.0)
-    lines = learned_perception_table([gt_ir, gt_or, vlad, tracked])
+    calibrated = dict(vlad, track="calibrated")  # failed, as untracked
+    lines = learned_perception_table([gt_ir, gt_or, vlad, tracked, calibrated])
+    assert (
+        "| intentreact (VLAD-PR, calibrated odometry between PnP fixes) | 0.0 / 0.0 / 50.0 |"
+        in "\n".join(lines)
+    )
     assert "| intentreact (VLAD-PR) | 0.0 / 0.0 / 50.0 | – | – | – |" in lines
     assert (
         "| intentreact (VLAD-PR, odometry between PnP fixes) | 100.0 / 100.0 / 100.0 | – | – | – |"
@@ -467,4 +472,5 @@ def test_report_merges_results_files_a_later_row_replacing_an_earlier(tmp_path):
     assert "| intentreact (VLAD-PR, odometry between PnP fixes) | 100.0 / 100.0 / 100.0" in learned
     assert (tmp_path / "rep" / "paired.png").exists()
     missing = CliRunner().invoke(build_app(), ["report", str(tmp_path / "none.jsonl")])
-    assert missing.exit_code == 2 and "does not exist" in " ".join(missing.output.split())
+    words = missing.output.replace("│", " ").split()  # the error box wraps at any width
+    assert missing.exit_code == 2 and "does not exist" in " ".join(words), missing.output

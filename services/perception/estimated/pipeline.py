@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from services.perception.config import TRACKS
 from services.perception.estimated.association import associate_masks, majority_labels
 from services.perception.estimated.features import (
     Features,
@@ -25,6 +26,7 @@ from services.perception.estimated.features import (
     verified_matches,
 )
 from services.perception.estimated.mapfeatures import CONTRAST
+from services.perception.estimated.odometry import OdometryCalibration
 from services.perception.estimated.vlad import PlaceIndex, Vocabulary
 from services.perception.estimated.yaw import (
     YawOffsetCalibrator,
@@ -82,11 +84,13 @@ class EstimatedPerception:
         carried by the odometry from one PnP fix to the next (a map image's is no fix:
         VLAD-PR's picks lie up to metres from the robot), and where VLAD-PR's pick is verified
         by fewer than `min_inliers` matches the map image nearest that position is the
-        localised one. VLAD-PR only: GT-PR (a truth pose given) keeps the paper's."""
+        localised one; "calibrated" = as "odometry", with the commanded turns corrected by
+        what the yaw fixes measured of the base (`OdometryCalibration`). VLAD-PR only: GT-PR
+        (a truth pose given) keeps the paper's."""
         if position not in ("image", "pnp"):
             raise ValueError(f"position={position!r}: choose image or pnp")
-        if track not in ("off", "odometry"):
-            raise ValueError(f"track={track!r}: choose off or odometry")
+        if track not in TRACKS:
+            raise ValueError(f"track={track!r}: choose one of {', '.join(TRACKS)}")
         if len(map_features) != topo.num_images:
             raise ValueError(
                 f"{len(map_features)} feature sets for a map of {topo.num_images} images"
@@ -110,7 +114,8 @@ class EstimatedPerception:
         self._labels: dict[int, np.ndarray] = {}
         self.calibrator = YawOffsetCalibrator()
         self._yaw: float | None = None  # the last yaw, carried by odometry between estimates
-        self._xy: tuple[float, float] | None = None  # the last position (track="odometry")
+        self._xy: tuple[float, float] | None = None  # the last position (tracked)
+        self.odometry = OdometryCalibration()  # track="calibrated"
         self.counts: dict[str, int] = {}
         self.position_counts: dict[str, int] = {}  # position="pnp": accepted, else the image's
         self.place_counts: dict[str, int] = {}  # track="odometry": "place" | "odometry" frames
@@ -119,6 +124,7 @@ class EstimatedPerception:
         """A new episode: no yaw or position to carry, a fresh calibration."""
         self._yaw = self._xy = None
         self.calibrator = YawOffsetCalibrator()
+        self.odometry = OdometryCalibration()
 
     def map_labels(self, image: int) -> np.ndarray:
         """(H, W) int32 label image of one map image: node id + 1 under each node's mask."""
@@ -143,7 +149,7 @@ class EstimatedPerception:
         place = self.index.query(feats)
         same_camera = tuple(intrinsics) == tuple(self.index.intrinsics)
         checks = place.checks if same_camera else {}
-        if self.track == "odometry" and self._xy is not None:
+        if self.track != "off" and self._xy is not None:
             weak = place.inliers.size == 0 or int(place.inliers[0]) < self.min_inliers
             kind = "odometry" if weak else "place"
             self.place_counts[kind] = self.place_counts.get(kind, 0) + 1
@@ -179,7 +185,9 @@ class EstimatedPerception:
         lap("segment")
         feats = extract_rootsift(rgb, contrast_threshold=CONTRAST)
         lap("features")
-        tracking = self.track == "odometry" and truth_pose is None  # GT-PR: the paper's
+        tracking = self.track != "off" and truth_pose is None  # GT-PR: the paper's
+        if tracking and self.track == "calibrated":
+            turned = self.odometry.turn(turned, moved)
         if self._xy is not None and self._yaw is not None:  # along the heading half way round
             heading = self._yaw + turned / 2.0
             self._xy = (
@@ -244,6 +252,8 @@ class EstimatedPerception:
             self._yaw = wrap_angle(self._yaw + turned)
         if est is not None and est.accepted:
             yaw, yaw_from = wrap_angle(image_yaw + est.yaw), est.method
+            if tracking and self.track == "calibrated":
+                self.odometry.fix(yaw)
         elif self._yaw is not None:  # the last estimate, turned by what was commanded since
             yaw, yaw_from = self._yaw, "odometry"
         else:  # none yet: the paper's fallback, the image's yaw calibrated by the subgoal

@@ -29,8 +29,9 @@ from services.sim.scene import generate_scene
 from services.sim.traversal import frame_poses, render_traversal
 from services.sim.world import Simulator
 from shared import keys
+from shared.geometry import wrap_angle
 from shared.mapfile import save_map
-from shared.messages import CameraFrame, Goal, PerceptionObjects
+from shared.messages import CameraFrame, Goal, PerceptionObjects, VelocityCommand
 from shared.service import Reject
 from shared.topomap import MapError
 
@@ -179,9 +180,34 @@ def test_between_estimates_the_yaw_is_carried_by_odometry(world):
     assert fresh.pose[2] == pytest.approx(world["topo"].image_poses[fresh.localized, 2])
 
 
-def test_the_logic_turns_the_yaw_by_the_commanded_rate_within_an_episode(world):
-    from shared.messages import VelocityCommand
+def test_calibrated_tracking_learns_from_the_yaw_fixes_how_the_base_turns(world):
+    """track="calibrated": the same view fixed again after a commanded turn measures a base
+    that did not turn, so the next turn carried without a fix is smaller than commanded;
+    track="odometry" carries the commands as they are."""
+    vocab = load_vocabulary(world["cfg"].vocabulary)
+    for _pose, obs in world["frames"]:
+        probe = EstimatedPerception(world["topo"], world["feats"], world["seg"], vocab)
+        if probe(obs.rgb, obs.depth, 0.4, obs.intrinsics).yaw_from not in ("fallback", "odometry"):
+            break
+    black = np.zeros_like(obs.rgb)
+    carried = {}
+    for track in ("odometry", "calibrated"):
+        p = EstimatedPerception(world["topo"], world["feats"], world["seg"], vocab, track=track)
+        first = p(obs.rgb, obs.depth, 0.4, obs.intrinsics)
+        for _ in range(4):  # commanded to turn, seen not to
+            fixed = p(obs.rgb, obs.depth, 0.4, obs.intrinsics, turned=0.1, moved=0.0)
+            assert fixed.yaw_from not in ("fallback", "odometry")
+            assert fixed.pose[2] == pytest.approx(first.pose[2], abs=1e-6)
+        nxt = p(black, obs.depth, 0.4, obs.intrinsics, turned=0.2)
+        assert nxt.yaw_from == "odometry"
+        carried[track] = wrap_angle(nxt.pose[2] - first.pose[2])
+    assert carried["odometry"] == pytest.approx(0.2)
+    assert p.odometry.stretches == 4 and p.odometry.gain < -0.3  # ridge-shrunk from -1
+    assert carried["calibrated"] == pytest.approx(0.2 * (1.0 + p.odometry.gain))
+    assert carried["calibrated"] < 0.15
 
+
+def test_the_logic_turns_the_yaw_by_the_commanded_rate_within_an_episode(world):
     logic = EstimatedPerceptionLogic(
         PerceptionConfig(mode="estimated", map_path=str(world["path"]), max_age_s=0)
     )
@@ -204,9 +230,34 @@ def test_the_logic_turns_the_yaw_by_the_commanded_rate_within_an_episode(world):
         (first.pose[0] + 0.2 * math.cos(heading), first.pose[1] + 0.2 * math.sin(heading))
     )
     assert logic.stats_extra()["place_from"].get("odometry") == 1
+    assert logic.stats_extra()["odometry"] == {}  # no calibration unless track="calibrated"
     black.episode_id = "another"
     logic.handle(keys.FRAME, black, 0.6)
     assert logic.stats_extra()["yaw_from"].get("fallback", 0) == 1  # nothing carried over
+
+
+def test_the_logic_reports_what_the_calibration_measured_of_the_base(world):
+    """track="calibrated": a view fixed again 0.5 s after a commanded turn shows a base that
+    did not turn; the stats say so (a negative turn gain) and count the stretch."""
+    cfg = PerceptionConfig(
+        mode="estimated", map_path=str(world["path"]), max_age_s=0, track="calibrated"
+    )
+    logic = EstimatedPerceptionLogic(cfg)
+    for _pose, obs in world["frames"]:
+        logic.pipeline.reset()
+        logic.pipeline.counts.clear()
+        logic._last = None
+        logic.handle(keys.FRAME, _no_truth_frame(obs, 0), 0.0)
+        if logic.pipeline.counts.get("fallback", 0) == 0:
+            break
+    logic.handle(keys.CMD, VelocityCommand(v=0.0, w=0.5), 0.0)
+    again = _no_truth_frame(obs, 0)
+    again.seq, again.stamp = 2, 0.5
+    logic.handle(keys.FRAME, again, 0.5)
+    odo = logic.stats_extra()["odometry"]
+    assert odo["stretches"] == 1 and odo["rejected"] == 0
+    assert -0.5 <= odo["turn_gain"] < -0.3 and odo["curvature_rad_per_m"] == 0.0
+    assert logic.pipeline.odometry.turn(0.1, 0.0) == pytest.approx(0.1 * (1 + odo["turn_gain"]))
 
 
 def test_the_heading_is_unknown_until_a_yaw_is_measured_or_the_search_ends(world):
