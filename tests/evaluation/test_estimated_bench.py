@@ -136,6 +136,10 @@ def test_vlad_rows_made_without_odometry_tracking_are_not_resumed_with_it(tmp_pa
     assert done_keys(gt, BenchOptions(**{**est, "place": "gt"})) == {"k"}
     with pytest.raises(ValueError, match="track='gps'"):
         BenchOptions(**est, track="gps")
+    tracked = tmp_path / "tracked.jsonl"  # calibrated odometry is a regime of its own
+    tracked.write_text(json.dumps({**row, "place": "vlad", "track": "odometry"}) + "\n")
+    with pytest.raises(SystemExit, match="track odometry, .*; this run .* track calibrated, "):
+        done_keys(tracked, BenchOptions(**est, track="calibrated"))
 
 
 def test_estimated_perception_is_refused_where_it_cannot_run(tmp_path):
