@@ -46,11 +46,7 @@ from services.perception.estimated.features import (
     matched_points,
     verify_essential,
 )
-
-
-def wrap_angle(a: float) -> float:
-    """Angle in [-pi, pi)."""
-    return (a + math.pi) % (2 * math.pi) - math.pi
+from shared.geometry import wrap_angle
 
 
 def camera_rotation(yaw: float) -> np.ndarray:
