@@ -21,6 +21,7 @@ from evaluation import methods as method_registry
 from evaluation.experiments import Job, run_key
 from services.perception.config import TRACK, TRACKS
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, EscapeToward
+from services.sim.base_error import MAX_SIGMA
 
 log = logging.getLogger("intentreact.bench")
 
@@ -87,8 +88,10 @@ class BenchOptions:
             raise ValueError(f"scene_version={self.scene_version!r}: choose 1 or 2")
         if not self.escape_memory_s >= 0:
             raise ValueError(f"escape_memory_s={self.escape_memory_s!r}: must be >= 0 seconds")
-        if not 0.0 <= self.base_error <= 0.5:
-            raise ValueError(f"base_error={self.base_error!r}: a relative sigma in [0, 0.5]")
+        if not 0.0 <= self.base_error <= MAX_SIGMA:
+            raise ValueError(
+                f"base_error={self.base_error!r}: a relative sigma in [0, {MAX_SIGMA}]"
+            )
         if self.weights_dir is not None and not Path(self.weights_dir).is_dir():
             raise ValueError(f"weights_dir={str(self.weights_dir)!r}: no such directory")
 

@@ -14,6 +14,7 @@ from evaluation.experiments import (
     parse_episodes,
 )
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD
+from services.sim.base_error import MAX_SIGMA
 from shared.conventions import EVAL_SEED_START, parse_seeds
 
 
@@ -101,7 +102,7 @@ def bench(
     base_error: float = typer.Option(
         0.0,
         min=0.0,
-        max=0.5,
+        max=MAX_SIGMA,
         help="how far the simulated base strays from its commands, a relative sigma "
         "(IR_SIM_BASE_ERROR): per-episode scale and curvature errors and per-step slip, so "
         "what integrates the commands drifts as on a real base; 0: it drives them exactly",
@@ -158,14 +159,7 @@ def bench(
     results = run_bench(todo, opts)
     from evaluation import report
 
-    rows = report.load_rows(results)
-    report.write_tables(rows, out / "tables.md")
-    if "opposite" in exps:
-        report.plot_opposite(rows, out / "opposite.png")
-    if "noise" in exps:
-        report.plot_noise(rows, out / "noise.png")
-    if "main" in exps or "opposite" in exps:
-        report.plot_paired(rows, out / "paired.png")
+    report.write_report(report.load_rows(results), out, experiments=exps)
     typer.echo((out / "tables.md").read_text())
 
 

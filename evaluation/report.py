@@ -89,7 +89,7 @@ def load_rows(jsonl_path: str | Path) -> list[dict]:
     path = Path(jsonl_path)
     if not path.exists():
         raise FileNotFoundError(f"results file {path} does not exist; run `intentreact bench`")
-    rows: dict[tuple, dict] = {}
+    rows: list[dict] = []
     bad = 0
     for lineno, line in enumerate(path.read_text().splitlines(), start=1):
         if not line.strip():
@@ -103,10 +103,10 @@ def load_rows(jsonl_path: str | Path) -> list[dict]:
             bad += 1
             log.warning("%s line %d skipped: missing %s", path, lineno, ", ".join(missing))
             continue
-        rows[_row_key(row)] = row
+        rows.append(row)
     if bad:
         log.warning("%s: %d malformed line(s) skipped", path, bad)
-    return list(rows.values())
+    return merge_rows(rows)
 
 
 def _row_key(row: dict) -> tuple:
@@ -124,11 +124,14 @@ def merge_rows(rows: Iterable[dict]) -> list[dict]:
     return list({_row_key(r): r for r in rows}.values())
 
 
-def write_report(rows: list[dict], out_dir: str | Path) -> list[Path]:
-    """tables.md and each plot the rows allow (Opposite, intent noise, paired differences)."""
+def write_report(
+    rows: list[dict], out_dir: str | Path, experiments: Iterable[str] | None = None
+) -> list[Path]:
+    """tables.md and each plot the rows allow (Opposite, intent noise, paired differences);
+    `experiments`: plot only for these (default: every experiment the rows hold)."""
     out = Path(out_dir)
     written = [write_tables(rows, out / "tables.md")]
-    present = {r["experiment"] for r in rows}
+    present = {r["experiment"] for r in rows} if experiments is None else set(experiments)
     if "opposite" in present:
         written.append(plot_opposite(rows, out / "opposite.png"))
     if "noise" in present:

@@ -19,13 +19,15 @@ import zlib
 
 import numpy as np
 
+MAX_SIGMA = 0.5  # the largest relative error the simulator accepts
+
 
 class BaseError:
     """One episode's draw of the base's error; `apply` is the motion the base makes."""
 
     def __init__(self, sigma: float, episode_id: str = "") -> None:
-        if not 0.0 <= sigma <= 0.5:
-            raise ValueError(f"base error sigma={sigma!r} must be in [0, 0.5] (relative)")
+        if not 0.0 <= sigma <= MAX_SIGMA:
+            raise ValueError(f"base error sigma={sigma!r} must be in [0, {MAX_SIGMA}] (relative)")
         self.sigma = float(sigma)
         seed = zlib.crc32(f"base-error/{episode_id}".encode())
         self._rng = np.random.default_rng(seed)

@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import Field
 from pydantic_settings import SettingsConfigDict
 
+from services.sim.base_error import MAX_SIGMA
 from services.sim.episodes import TASKS
 from shared.service import ServiceConfig
 
@@ -29,7 +30,7 @@ class SimServiceConfig(ServiceConfig):
     max_steps: int = Field(300, gt=0)
     # how far the base strays from its commands (relative sigma, services/sim/base_error.py):
     # 0 drives them exactly; e.g. 0.05 tests what integrates the commands against drift
-    base_error: float = Field(0.0, ge=0.0, le=0.5)
+    base_error: float = Field(0.0, ge=0.0, le=MAX_SIGMA)
     send_rgb: bool = True
     # false: the camera frame carries RGB + depth only, as a real robot's camera; the true
     # pose and instance ids stay on sim/truth, for evaluation (estimated perception)

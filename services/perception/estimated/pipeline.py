@@ -186,7 +186,8 @@ class EstimatedPerception:
         feats = extract_rootsift(rgb, contrast_threshold=CONTRAST)
         lap("features")
         tracking = self.track != "off" and truth_pose is None  # GT-PR: the paper's
-        if tracking and self.track == "calibrated":
+        calibrating = tracking and self.track == "calibrated"
+        if calibrating:
             turned = self.odometry.turn(turned, moved)
         if self._xy is not None and self._yaw is not None:  # along the heading half way round
             heading = self._yaw + turned / 2.0
@@ -252,7 +253,7 @@ class EstimatedPerception:
             self._yaw = wrap_angle(self._yaw + turned)
         if est is not None and est.accepted:
             yaw, yaw_from = wrap_angle(image_yaw + est.yaw), est.method
-            if tracking and self.track == "calibrated":
+            if calibrating:
                 self.odometry.fix(yaw)
         elif self._yaw is not None:  # the last estimate, turned by what was commanded since
             yaw, yaw_from = self._yaw, "odometry"
