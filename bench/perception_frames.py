@@ -11,9 +11,12 @@ the yaw: essential-matrix acceptance, error p50 / p90, fallback rate.
 
     .venv/bin/python bench/perception_frames.py [--seeds 900-905] [--place vlad|gt]
         [--associate-window 1] [--min-score 3] [--no-mutual] [--reversed]
-        [--association features|depth|truth]
+        [--association features|depth|truth] [--reproject 0.1,2]
 
 `--reversed` turns every frame round (a robot going back along the route, as on Reverse);
+`--reproject SIGMA_M,SIGMA_DEG` also matches the masks no feature matched by projecting the
+map's node points from the true pose perturbed by that noise (as the tracked pose would be;
+`reprojected_nodes`), and scores those matches on their own;
 `--association` builds the map with that mask association (truth: the teach images' true ids,
 a bound).
 
@@ -34,9 +37,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from evaluation.estimated_map import back_view_options, build_estimated_map  # noqa: E402
 from services.perception.config import PerceptionConfig  # noqa: E402
+from services.perception.estimated.association import reprojected_nodes  # noqa: E402
 from services.perception.estimated.mapfeatures import image_features  # noqa: E402
 from services.perception.estimated.pipeline import (  # noqa: E402
     EstimatedPerception,
+    FrameEstimate,
     match_scores,
 )
 from services.perception.estimated.segmentation import Segmenter  # noqa: E402
@@ -67,7 +72,21 @@ def main() -> None:
         "associates each image with the next 6",
     )
     ap.add_argument("--association", choices=("features", "depth", "truth"), default="features")
+    ap.add_argument(
+        "--reproject",
+        default=None,
+        help="SIGMA_M,SIGMA_DEG: also match unmatched masks by projecting node points from the "
+        "true pose with that noise",
+    )
     a = ap.parse_args()
+    noise = None
+    if a.reproject is not None:
+        try:
+            sm, sd = (float(v) for v in a.reproject.split(","))
+        except ValueError:
+            ap.error(f"--reproject {a.reproject!r}: give SIGMA_M,SIGMA_DEG, e.g. 0.1,2")
+        noise = (sm, math.radians(sd))
+    rep_frame, rep_right, rep_wrong = [], 0, 0
     cv2.setNumThreads(1)
     cfg = PerceptionConfig()
     seg = Segmenter(cfg.segmenter)
@@ -122,6 +141,10 @@ def main() -> None:
             per_frame.append(n)
             any_match.append(n > 0)
             yaw_from.append(est.yaw_from)
+            if noise is not None:
+                r, w, k = _reprojected_scores(est, obs, pose, topo, trav, structure, noise, rng)
+                rep_right, rep_wrong = rep_right + r, rep_wrong + w
+                rep_frame.append(k)
             if est.yaw_from != "fallback":
                 d = (est.pose[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi
                 yaw_err.append(abs(math.degrees(d)))
@@ -141,6 +164,13 @@ def main() -> None:
         f"{np.mean(any_match):.3f}; precision {right / max(right + wrong, 1):.3f} "
         f"({right} right, {wrong} wrong)"
     )
+    if noise is not None:
+        print(
+            f"reprojected (pose noise {noise[0]:.2f} m, {math.degrees(noise[1]):.1f} deg): "
+            f"{np.mean(rep_frame):.2f} more masks per frame; precision "
+            f"{rep_right / max(rep_right + rep_wrong, 1):.3f} ({rep_right} right, {rep_wrong} "
+            "wrong)"
+        )
     e = np.array(yaw_err)
     fb = float(np.mean(np.array(yaw_from) == "fallback"))
     if e.size:
@@ -151,6 +181,21 @@ def main() -> None:
         )
     else:
         print(f"yaw: none accepted (fallback {fb:.3f})")
+
+
+def _reprojected_scores(est, obs, pose, topo, trav, structure, noise, rng):
+    """(right, wrong, masks) of the matches `reprojected_nodes` adds to `est`'s unmatched
+    masks, projecting from `pose` perturbed by `noise` (sigma metres, sigma radians)."""
+    sm, sr = noise
+    noisy = (pose[0] + rng.normal(0, sm), pose[1] + rng.normal(0, sm), pose[2] + rng.normal(0, sr))
+    found = reprojected_nodes(topo, est.labels, obs.depth, noisy, obs.intrinsics, 0.4)
+    matched = [
+        [] if nodes or label not in found else [found[label]]
+        for label, nodes in zip(est.ids, est.matched, strict=True)
+    ]
+    only = FrameEstimate(est.labels, est.ids, matched, est.localized, est.pose, "", 0)
+    n, r, w = match_scores(only, obs.instances, topo, trav.instances, structure)
+    return r, w, n
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from evaluation import methods as method_registry
 from evaluation.experiments import Job, run_key
-from services.perception.config import TRACK, TRACKS
+from services.perception.config import REPROJECT, TRACK, TRACKS
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, EscapeToward
 from services.sim.base_error import MAX_SIGMA
 
@@ -45,6 +45,9 @@ class BenchOptions:
     back_views: bool = False
     # VLAD-PR's position between PnP fixes: "odometry" (rows say so) or "off" (rows lack it)
     track: str = TRACK
+    # VLAD-PR tracked: masks no feature matched take the map objects projected into them
+    # from the tracked pose ("reproject": true in rows; rows made without it lack it)
+    reproject: bool = REPROJECT
     # the refinement's free-path fallback (methods that refine); "off": the paper's alone
     path_fallback: str = "off"
     # the refinement with nothing free in any direction: "stop" (rows lack it) or "turn"
@@ -94,6 +97,16 @@ class BenchOptions:
             )
         if self.weights_dir is not None and not Path(self.weights_dir).is_dir():
             raise ValueError(f"weights_dir={str(self.weights_dir)!r}: no such directory")
+
+    @property
+    def reprojecting(self) -> bool:
+        """Whether estimated perception projects map nodes: VLAD-PR tracked only."""
+        return (
+            self.reproject
+            and self.perception == "estimated"
+            and self.place == "vlad"
+            and self.track != "off"
+        )
 
     def weights(self, method: method_registry.Method) -> Path | None:
         """The weights file `method` runs in this benchmark (None: it has none)."""
@@ -218,6 +231,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
         perception=opts.perception,
         place=opts.place,
         track=opts.track,
+        reproject=opts.reprojecting,
         path_fallback=opts.path_fallback,
         trapped=opts.trapped,
         escape=opts.escape,
@@ -303,6 +317,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
             out["back_views"] = True
         if opts.place == "vlad" and opts.track != "off":
             out["track"] = opts.track
+        if opts.reprojecting:
+            out["reproject"] = True
     if method.refine and opts.path_fallback != "off":
         out["path_fallback"] = opts.path_fallback
     if method.refine and opts.trapped != "stop":
@@ -381,6 +397,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 row.get("back_views", False),
                 row.get("track", "off"),
                 row.get("base_error", 0.0),
+                row.get("reproject", False),
             )
             ours = (
                 opts.scene_version,
@@ -391,6 +408,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 opts.back_views,  # refused with GT perception
                 opts.track if opts.perception != "gt" and opts.place == "vlad" else "off",
                 opts.base_error,
+                opts.reprojecting,
             )
             _same_environment(results, row, opts)
             if theirs != ours:
@@ -398,9 +416,10 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                     f"{results} holds rows of scene version {theirs[0]} / localiser "
                     f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}, association "
                     f"{theirs[4]}, back views {theirs[5]}, track {theirs[6]}, base error "
-                    f"{theirs[7]}); this run is version {ours[0]} / {ours[1]} / {ours[2]} "
-                    f"(place {ours[3]}, association {ours[4]}, back views {ours[5]}, track "
-                    f"{ours[6]}, base error {ours[7]}): use another --out"
+                    f"{theirs[7]}, reproject {theirs[8]}); this run is version {ours[0]} / "
+                    f"{ours[1]} / {ours[2]} (place {ours[3]}, association {ours[4]}, back "
+                    f"views {ours[5]}, track {ours[6]}, base error {ours[7]}, reproject "
+                    f"{ours[8]}): use another --out"
                 )
             _same_refinement(results, row, opts)
     return keys

@@ -73,6 +73,11 @@ def bench(
         "calibrated (the same, the commanded turns corrected by what the yaw fixes measured) "
         "or off (the localised image's)",
     ),
+    reproject: bool = typer.Option(
+        True,
+        help="VLAD-PR tracked (IR_PERCEPTION_REPROJECT): masks no feature matched take the map "
+        "objects whose node points, projected from the tracked pose, land in them",
+    ),
     path_fallback: str = typer.Option(
         "off",
         help="the BEV refinement's free-path fallback (IR_SAFETY_PATH_FALLBACK): off (the "
@@ -145,6 +150,7 @@ def bench(
             association=association,
             back_views=back_views,
             track=track,
+            reproject=reproject,
             path_fallback=path_fallback,
             trapped=trapped,
             escape=escape,

@@ -74,6 +74,7 @@ SETTINGS = (
     "association",
     "back_views",
     "track",
+    "reproject",
     "base_error",
     "path_fallback",
     "trapped",

@@ -44,32 +44,42 @@ CI_NOTE = (
 )
 
 # estimated perception's settings in table order: (localiser, teach runs with back views,
-# VLAD-PR's position between PnP fixes; rows made without tracking lack "track")
-PERCEPTION_SETTINGS = (
-    ("gt", False, "off"),
-    ("vlad", False, "off"),
-    ("vlad", False, "odometry"),
-    ("vlad", False, "calibrated"),
-    ("gt", True, "off"),
-    ("vlad", True, "off"),
-    ("vlad", True, "odometry"),
-    ("vlad", True, "calibrated"),
+# VLAD-PR's position between PnP fixes, map nodes reprojected; rows made without tracking
+# lack "track", rows made without reprojection lack "reproject")
+PERCEPTION_SETTINGS = tuple(
+    setting
+    for back in (False, True)
+    for setting in (
+        ("gt", back, "off", False),
+        ("vlad", back, "off", False),
+        ("vlad", back, "odometry", False),
+        ("vlad", back, "calibrated", False),
+        ("vlad", back, "odometry", True),
+        ("vlad", back, "calibrated", True),
+    )
 )
 GT_PR = PERCEPTION_SETTINGS[0]
 PAIRED = ("sr", "spl")
 
 
-def _setting(row: dict) -> tuple[str, bool, str]:
-    return row.get("place", "gt"), bool(row.get("back_views", False)), row.get("track", "off")
+def _setting(row: dict) -> tuple[str, bool, str, bool]:
+    return (
+        row.get("place", "gt"),
+        bool(row.get("back_views", False)),
+        row.get("track", "off"),
+        bool(row.get("reproject", False)),
+    )
 
 
-def _setting_label(setting: tuple[str, bool, str]) -> str:
-    place, back, track = setting
+def _setting_label(setting: tuple[str, bool, str, bool]) -> str:
+    place, back, track, reproject = setting
     label = {"gt": "GT-PR", "vlad": "VLAD-PR"}[place]
     if track == "odometry":
         label += ", odometry between PnP fixes"
     elif track == "calibrated":
         label += ", calibrated odometry between PnP fixes"
+    if reproject:
+        label += ", map nodes reprojected"
     return label + (", back views" if back else "")
 
 
@@ -677,7 +687,7 @@ def _learned_paired(est: list[dict]) -> list[str]:
     groups = group_rows(est, ("method", "setting", "task"))
     body = []
     for setting in PERCEPTION_SETTINGS:
-        ref = ("gt", setting[1], "off")  # GT-PR on the same maps
+        ref = ("gt", setting[1], "off", False)  # GT-PR on the same maps
         for b in MAIN_METHODS:
             if (setting, b) == (ref, OURS):
                 continue

@@ -10,7 +10,7 @@ from evaluation.methods import Method
 from services.controller.config import ControllerConfig
 from services.controller.logic import ControllerLogic
 from services.perception.__main__ import logic_for
-from services.perception.config import TRACK, PerceptionConfig
+from services.perception.config import REPROJECT, TRACK, PerceptionConfig
 from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
@@ -35,6 +35,7 @@ class StackOptions:
     perception: str = "gt"  # "estimated": RGB + depth only, the learned-perception pipeline
     place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) or "vlad" (VLAD-PR)
     track: str = TRACK  # VLAD-PR's position between PnP fixes: "odometry" or "off"
+    reproject: bool = REPROJECT  # VLAD-PR tracked: unmatched masks take projected map objects
     # the refinement's free-path fallback (methods that refine): "off" = the paper's alone
     path_fallback: str = "off"
     trapped: str = "stop"  # the refinement with nothing free anywhere: stop or turn
@@ -106,6 +107,7 @@ def service_settings(
         "structure_ids": list(opts.structure_ids),
         "localize": opts.localize,
         "track": opts.track,
+        "reproject": opts.reproject,
     }
     planner = {
         "map_path": str(map_path),

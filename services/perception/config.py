@@ -16,6 +16,9 @@ WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
 
 TRACK = "odometry"  # estimated VLAD-PR's position between PnP fixes (PerceptionConfig.track)
 TRACKS = ("off", "odometry", "calibrated")
+# estimated VLAD-PR tracked: unmatched masks take the map objects projected into them
+# (PerceptionConfig.reproject)
+REPROJECT = True
 
 
 class PerceptionConfig(ServiceConfig):
@@ -62,3 +65,9 @@ class PerceptionConfig(ServiceConfig):
     # "calibrated": as "odometry", the commanded turns corrected by a gain and a curvature
     # fitted to the stretches between yaw fixes (services/perception/estimated/odometry.py)
     track: Literal["off", "odometry", "calibrated"] = TRACK
+    # estimated mode, VLAD-PR tracked: a frame mask no feature matched takes the map object
+    # whose node points, projected from the tracked pose (after the episode's first PnP fix),
+    # land in it where the frame's depth agrees (a robot turned back along the teach run
+    # matches next to nothing by its features). On validation scenes 900-935 (IntentReact, 144
+    # episodes): SR 50.7 -> 70.1, paired +19.4 [+11.1, +27.8], Reverse 0 -> 17 of 36
+    reproject: bool = REPROJECT

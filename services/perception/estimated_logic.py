@@ -85,6 +85,7 @@ class EstimatedPerceptionLogic(MapLogic):
             min_score=self.cfg.min_score,
             position=self.cfg.position,
             track=self.cfg.track,
+            reproject=self.cfg.reproject,
         )
         self.last_error = ""
         log.info(
@@ -167,6 +168,7 @@ class EstimatedPerceptionLogic(MapLogic):
             "yaw_from": dict(self.pipeline.counts) if self.pipeline else {},
             "position_from": dict(self.pipeline.position_counts) if self.pipeline else {},
             "place_from": dict(self.pipeline.place_counts) if self.pipeline else {},
+            "matched_by": dict(self.pipeline.match_counts) if self.pipeline else {},
             "stage_ms": {k: round(v, 1) for k, v in self.stage_ms.items()},
             "odometry": self._odometry_stats(),
         }

@@ -348,7 +348,7 @@ def test_rows_driven_with_a_base_error_say_so_and_are_never_mixed(worker, tmp_pa
     results = tmp_path / "results.jsonl"
     results.write_text(json.dumps(row) + "\n")
     assert done_keys(results, drifting) == {row["key"]}
-    with pytest.raises(SystemExit, match="base error 0.1\\); this run .* base error 0.0\\)"):
+    with pytest.raises(SystemExit, match="base error 0.1, .*; this run .* base error 0.0, "):
         done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2))
     with pytest.raises(ValueError, match="base_error=0.9"):
         BenchOptions(out_dir=tmp_path, base_error=0.9)

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evaluation.bench import BenchOptions, _Worker, done_keys, run_job, traced_job
+from evaluation import methods as method_registry
+from evaluation.bench import BenchOptions, _regime, _Worker, done_keys, run_job, traced_job
 from evaluation.experiments import Job
 from services.perception.estimated.mapfeatures import features_path
 from shared.mapfile import load_map
@@ -86,6 +87,7 @@ def test_rows_of_another_perception_are_not_resumed(tmp_path):
         "perception": "estimated",
         "place": "vlad",
         "track": "odometry",
+        "reproject": True,
     }
     results.write_text(json.dumps(row) + "\n")
     est = BenchOptions(out_dir=tmp_path, scene_version=2, perception="estimated", place="vlad")
@@ -112,7 +114,10 @@ def test_rows_of_maps_with_back_views_are_not_resumed_without(tmp_path):
     results = tmp_path / "results.jsonl"
     row = {"key": "k", "scene_version": 2, "localize": "position", "perception": "estimated"}
     results.write_text(
-        json.dumps({**row, "place": "vlad", "back_views": True, "track": "odometry"}) + "\n"
+        json.dumps(
+            {**row, "place": "vlad", "back_views": True, "track": "odometry", "reproject": True}
+        )
+        + "\n"
     )
     est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
     assert done_keys(results, BenchOptions(**est, back_views=True)) == {"k"}
@@ -140,6 +145,24 @@ def test_vlad_rows_made_without_odometry_tracking_are_not_resumed_with_it(tmp_pa
     tracked.write_text(json.dumps({**row, "place": "vlad", "track": "odometry"}) + "\n")
     with pytest.raises(SystemExit, match="track odometry, .*; this run .* track calibrated, "):
         done_keys(tracked, BenchOptions(**est, track="calibrated"))
+
+
+def test_tracked_vlad_rows_made_without_reprojection_are_not_resumed_with_it(tmp_path):
+    """Reprojection is VLAD-PR tracked's (on by default): rows made before it lack
+    "reproject", another regime; GT-PR and untracked VLAD-PR never reproject."""
+    results = tmp_path / "results.jsonl"
+    row = {"key": "k", "scene_version": 2, "localize": "position", "perception": "estimated"}
+    results.write_text(json.dumps({**row, "place": "vlad", "track": "odometry"}) + "\n")
+    est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
+    assert BenchOptions(**est).reprojecting
+    assert done_keys(results, BenchOptions(**est, reproject=False)) == {"k"}
+    with pytest.raises(SystemExit, match="reproject False\\); this run .* reproject True\\)"):
+        done_keys(results, BenchOptions(**est))
+    assert not BenchOptions(**est, track="off").reprojecting
+    assert not BenchOptions(**{**est, "place": "gt"}).reprojecting
+    method = method_registry.get("intentreact")
+    assert _regime(BenchOptions(**est), method)["reproject"] is True
+    assert "reproject" not in _regime(BenchOptions(**{**est, "place": "gt"}), method)
 
 
 def test_estimated_perception_is_refused_where_it_cannot_run(tmp_path):

@@ -427,7 +427,12 @@ def test_tracked_vlad_rows_are_their_own_setting_paired_against_gt_pr(tmp_path):
     vlad = dict(gt_ir, place="vlad")  # the same episode, untracked: failed
     tracked = dict(vlad, track="odometry", success=True, final_distance=0.0)
     calibrated = dict(vlad, track="calibrated")  # failed, as untracked
-    lines = learned_perception_table([gt_ir, gt_or, vlad, tracked, calibrated])
+    reprojected = dict(tracked, reproject=True, success=False)  # a setting of its own
+    lines = learned_perception_table([gt_ir, gt_or, vlad, tracked, calibrated, reprojected])
+    assert (
+        "| intentreact (VLAD-PR, odometry between PnP fixes, map nodes reprojected) | 0.0 / 0.0 "
+        in "\n".join(lines)
+    )
     assert (
         "| intentreact (VLAD-PR, calibrated odometry between PnP fixes) | 0.0 / 0.0 / 50.0 |"
         in "\n".join(lines)

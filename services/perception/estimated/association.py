@@ -128,6 +128,53 @@ def _seen_at(
     return visible, vi, ui
 
 
+# reprojected_nodes: map nodes within this range of the robot, depth agreement (relative)
+REPROJECT_RANGE_M = 5.0
+REPROJECT_TOL = 0.2
+
+
+def reprojected_nodes(
+    topo,
+    labels: np.ndarray,
+    depth: np.ndarray,
+    pose: Sequence[float],
+    intrinsics,
+    camera_height: float,
+    max_range: float = REPROJECT_RANGE_M,
+    tol: float = REPROJECT_TOL,
+) -> dict[int, int]:
+    """Frame label -> map node, by geometry instead of appearance: every map node's 3-D point
+    within `max_range` of the robot is projected into the frame from `pose`; where it lands
+    in a mask and the frame's depth there agrees within `tol` (relative, at least `tol`
+    metres), it votes for its object. Each mask takes the object with the most votes (ties:
+    the smaller id) and, of that object's nodes that landed in it, the nearest to the robot.
+    A robot turned back along the teach run sees the other side of what the map holds, so
+    no feature matches, but the walls and objects are where the map put them."""
+    pts = np.asarray(topo.node_point, np.float64)
+    if pts.size == 0:
+        return {}
+    x, y = float(pose[0]), float(pose[1])
+    dist = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
+    near = np.flatnonzero(dist <= max_range)
+    if near.size == 0:
+        return {}
+    visible, v, u = _seen_at(pts[near], depth, pose, intrinsics, camera_height, tol)
+    label = labels[v, u]
+    hit = visible & (label != 0)
+    if not hit.any():
+        return {}
+    nodes, label = near[hit], label[hit]
+    objects = np.asarray(topo.node_instance)[nodes]
+    out: dict[int, int] = {}
+    for lab in np.unique(label).tolist():
+        here = label == lab
+        objs, votes = np.unique(objects[here], return_counts=True)
+        obj = objs[int(np.argmax(votes))]
+        cand = nodes[here & (objects == obj)]
+        out[int(lab)] = int(cand[int(np.argmin(dist[cand]))])
+    return out
+
+
 @dataclass(frozen=True)
 class View:
     """One teach image as the depth association reads it."""

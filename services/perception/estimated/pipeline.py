@@ -17,7 +17,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from services.perception.config import TRACKS
-from services.perception.estimated.association import associate_masks, majority_labels
+from services.perception.estimated.association import (
+    associate_masks,
+    majority_labels,
+    reprojected_nodes,
+)
 from services.perception.estimated.features import (
     Features,
     Verification,
@@ -58,6 +62,7 @@ class FrameEstimate:
     yaw_from: str  # "essential" | "rotation" | "plane" | "odometry" | "fallback"
     inliers: int  # verified matches with the localised image
     ms: dict[str, float] = field(default_factory=dict)  # per stage
+    reprojected: int = 0  # masks matched by projecting map nodes from the tracked pose
 
 
 class EstimatedPerception:
@@ -77,6 +82,7 @@ class EstimatedPerception:
         mutual: bool = True,
         position: str = "image",
         track: str = "off",
+        reproject: bool = False,
     ) -> None:
         """`position`: "image" = the localised map image's position (the paper's); "pnp" =
         that image's pose moved by the robot's offset from it, PnP of the matches with the
@@ -86,7 +92,10 @@ class EstimatedPerception:
         by fewer than `min_inliers` matches the map image nearest that position is the
         localised one; "calibrated" = as "odometry", with the commanded turns corrected by
         what the yaw fixes measured of the base (`OdometryCalibration`). VLAD-PR only: GT-PR
-        (a truth pose given) keeps the paper's."""
+        (a truth pose given) keeps the paper's. `reproject` (with `track`): a frame mask no
+        feature matched takes the object whose map node points land in it, projected from
+        the tracked pose since the episode's first PnP fix, where the frame's depth there
+        agrees (`reprojected_nodes`)."""
         if position not in ("image", "pnp"):
             raise ValueError(f"position={position!r}: choose image or pnp")
         if track not in TRACKS:
@@ -104,6 +113,7 @@ class EstimatedPerception:
         self.mutual = mutual
         self.position = position
         self.track = track
+        self.reproject = reproject
         self.index: PlaceIndex | None = None
         if vocabulary is not None:
             self.index = PlaceIndex(vocabulary, topo.intrinsics)
@@ -115,14 +125,17 @@ class EstimatedPerception:
         self.calibrator = YawOffsetCalibrator()
         self._yaw: float | None = None  # the last yaw, carried by odometry between estimates
         self._xy: tuple[float, float] | None = None  # the last position (tracked)
+        self._fixed = False  # a PnP fix this episode: the tracked position is the robot's
         self.odometry = OdometryCalibration()  # track="calibrated"
         self.counts: dict[str, int] = {}
         self.position_counts: dict[str, int] = {}  # position="pnp": accepted, else the image's
         self.place_counts: dict[str, int] = {}  # track="odometry": "place" | "odometry" frames
+        self.match_counts: dict[str, int] = {}  # frame masks matched: "features" | "reprojected"
 
     def reset(self) -> None:
         """A new episode: no yaw or position to carry, a fresh calibration."""
         self._yaw = self._xy = None
+        self._fixed = False
         self.calibrator = YawOffsetCalibrator()
         self.odometry = OdometryCalibration()
 
@@ -219,6 +232,18 @@ class EstimatedPerception:
                 if a.score > best_score.get(a.label_b, 0):
                     node_of[a.label_b], best_score[a.label_b] = a.label_a - 1, a.score
         lap("associate")
+        projected, by_features = 0, len(node_of)
+        reprojecting = self.reproject and tracking and self._fixed and self._yaw is not None
+        if reprojecting and len(node_of) < len(ids):
+            pose = (*self._xy, wrap_angle(self._yaw + turned))
+            found = reprojected_nodes(self.topo, labels, depth, pose, intrinsics, camera_height)
+            for label, node in found.items():
+                if label not in node_of:
+                    node_of[label] = node
+                    projected += 1
+        lap("reproject")
+        for kind, n in (("features", by_features), ("reprojected", projected)):
+            self.match_counts[kind] = self.match_counts.get(kind, 0) + n
         objects = [int(self.topo.node_instance[node_of[i]]) for i in ids if i in node_of]
         nodes = iter(self.matcher.match(objects, loc))
         matched = [next(nodes) if i in node_of else [] for i in ids]
@@ -246,6 +271,7 @@ class EstimatedPerception:
                     fix = offset_position(tuple(self.topo.image_poses[loc]), off)
         if fix is not None:
             x, y = fix
+            self._fixed = True
         elif tracking and self._xy is not None:
             x, y = self._xy  # carried since the last fix: a map image is no position fix
         self._xy = (x, y)
@@ -274,6 +300,7 @@ class EstimatedPerception:
             yaw_from,
             est.inliers if est is not None else 0,
             ms,
+            projected,
         )
 
     def _calibrate(

@@ -13,6 +13,7 @@ from services.perception.estimated.association import (
     association_scores,
     majority_labels,
     pair_scores,
+    reprojected_nodes,
     reprojected_scores,
 )
 
@@ -161,3 +162,25 @@ def test_depth_association_wants_the_share_and_the_points():
     got = {(m.label_a, m.label_b) for m in _depth_assoc(la, lb_half, da, db, min_share=0.6)}
     assert (1, 7) not in got and (1, 8) not in got and (2, 9) in got
     assert _depth_assoc(la, lb, da, db, min_points=10**6) == []
+
+
+def _wall_nodes(ys, objects, x: float = 4.0, z: float = 1.0):
+    """A map whose nodes are points on a wall 4 m ahead (world x), one object each."""
+    from types import SimpleNamespace
+
+    pts = np.array([[x, y, z] for y in ys], np.float64)
+    return SimpleNamespace(node_point=pts, node_instance=np.array(objects, np.int32))
+
+
+def test_reprojected_nodes_vote_each_mask_to_the_object_whose_points_land_in_it():
+    labels, depth = _wall_view(POSE_A, 1, 2, wall_x=4.0)
+    # three points of object 40 and one of 41 on the left half, one of 50 on the right
+    topo = _wall_nodes([0.5, 0.8, 1.1, 0.9, -0.7], [40, 40, 40, 41, 50])
+    got = reprojected_nodes(topo, labels, depth, POSE_A, INTR, HEIGHT)
+    assert got == {1: 0, 2: 4}  # mask 1: object 40 (3 votes to 1), its node nearest the robot
+    # hidden (something 2 m ahead), behind the camera, or beyond the range: nothing
+    assert reprojected_nodes(topo, labels, np.full_like(depth, 2.0), POSE_A, INTR, HEIGHT) == {}
+    assert reprojected_nodes(topo, labels, depth, (0.0, 0.0, np.pi), INTR, HEIGHT) == {}
+    assert reprojected_nodes(topo, labels, depth, POSE_A, INTR, HEIGHT, max_range=3.5) == {}
+    # unlabelled pixels take nothing
+    assert reprojected_nodes(topo, np.zeros_like(labels), depth, POSE_A, INTR, HEIGHT) == {}

@@ -50,6 +50,8 @@ def world(tmp_path_factory):
         trav = render_traversal(sim, ep.teach_route, look_at=ep.goal_xy, look_object=ep.goal_object)
         poses = frame_poses(ep.teach_route)[::2] + OFFSET
         frames = [(p, sim.render(pose=p, camera_height=0.4)) for p in poses]
+        back = [(p[0], p[1], wrap_angle(p[2] + math.pi)) for p in poses]  # turned round
+        reversed_frames = [sim.render(pose=p, camera_height=0.4) for p in back]
     finally:
         sim.close()
     topo, _ = build_estimated_map(trav, seg)
@@ -64,6 +66,7 @@ def world(tmp_path_factory):
         "topo": topo,
         "feats": feats,
         "frames": frames,
+        "reversed": reversed_frames,
         "path": path,
         "scene": scene,
     }
@@ -231,6 +234,7 @@ def test_the_logic_turns_the_yaw_by_the_commanded_rate_within_an_episode(world):
     )
     assert logic.stats_extra()["place_from"].get("odometry") == 1
     assert logic.stats_extra()["odometry"] == {}  # no calibration unless track="calibrated"
+    assert set(logic.stats_extra()["matched_by"]) == {"features", "reprojected"}
     black.episode_id = "another"
     logic.handle(keys.FRAME, black, 0.6)
     assert logic.stats_extra()["yaw_from"].get("fallback", 0) == 1  # nothing carried over
@@ -352,3 +356,43 @@ def test_with_odometry_tracking_the_position_is_carried_from_one_pnp_fix_to_the_
     assert truth.pose[:2] == pytest.approx(tuple(topo.image_poses[truth.localized, :2]))  # GT-PR
     with pytest.raises(ValueError, match="track='gps'"):
         EstimatedPerception(topo, world["feats"], world["seg"], vocab, track="gps")
+
+
+def test_reprojection_matches_a_robot_turned_back_by_where_the_map_put_things(world):
+    """reproject (with tracking): after a PnP fix, the same place seen turned round matches
+    almost nothing by its features, but the map's node points projected from the tracked pose
+    land in its masks, and most of those matches are the right objects. Nothing is projected
+    before the episode's first fix, without `reproject`, or with GT-PR (the paper's)."""
+    vocab = load_vocabulary(world["cfg"].vocabulary)
+    topo, trav, scene = world["topo"], world["trav"], world["scene"]
+    structure = set(scene.structure_ids)
+
+    def tracked(**kw):
+        return EstimatedPerception(
+            topo, world["feats"], world["seg"], vocab, track="odometry", **kw
+        )
+
+    right = wrong = projected = 0
+    for i, (_pose, obs) in enumerate(world["frames"]):
+        p = tracked(reproject=True)
+        p(obs.rgb, obs.depth, 0.4, obs.intrinsics)
+        if not p.position_counts.get("pnp"):  # no fix: nothing to project from
+            continue
+        back = world["reversed"][i]
+        est = p(back.rgb, back.depth, 0.4, back.intrinsics, turned=math.pi)
+        projected += est.reprojected
+        assert p.match_counts["reprojected"] == est.reprojected  # what the stats report
+        _n, r, w = match_scores(est, back.instances, topo, trav.instances, structure)
+        right, wrong = right + r, wrong + w
+        # the same frames without reprojection, and before any fix: nothing projected
+        q = tracked()
+        q(obs.rgb, obs.depth, 0.4, obs.intrinsics)
+        assert q(back.rgb, back.depth, 0.4, back.intrinsics, turned=math.pi).reprojected == 0
+        assert tracked(reproject=True)(back.rgb, back.depth, 0.4, back.intrinsics).reprojected == 0
+    # measured: 40 masks projected, of the scored ones 8 right and 3 wrong
+    assert projected >= 30, projected
+    assert right >= 6 and right >= 2 * wrong, (right, wrong)
+    _pose, obs = world["frames"][0]
+    gt = tracked(reproject=True)
+    for _ in range(2):
+        assert gt(obs.rgb, obs.depth, 0.4, obs.intrinsics, truth_pose=_pose).reprojected == 0
