@@ -202,6 +202,8 @@ class EstimatedPerception:
         calibrating = tracking and self.track == "calibrated"
         if calibrating:
             turned = self.odometry.turn(turned, moved)
+        # the last yaw turned by what was commanded since: this frame's, unless measured anew
+        carried = None if self._yaw is None else wrap_angle(self._yaw + turned)
         if self._xy is not None and self._yaw is not None:  # along the heading half way round
             heading = self._yaw + turned / 2.0
             self._xy = (
@@ -233,9 +235,9 @@ class EstimatedPerception:
                     node_of[a.label_b], best_score[a.label_b] = a.label_a - 1, a.score
         lap("associate")
         projected, by_features = 0, len(node_of)
-        reprojecting = self.reproject and tracking and self._fixed and self._yaw is not None
+        reprojecting = self.reproject and tracking and self._fixed and carried is not None
         if reprojecting and len(node_of) < len(ids):
-            pose = (*self._xy, wrap_angle(self._yaw + turned))
+            pose = (*self._xy, carried)
             found = reprojected_nodes(self.topo, labels, depth, pose, intrinsics, camera_height)
             for label, node in found.items():
                 if label not in node_of:
@@ -275,8 +277,8 @@ class EstimatedPerception:
         elif tracking and self._xy is not None:
             x, y = self._xy  # carried since the last fix: a map image is no position fix
         self._xy = (x, y)
-        if self._yaw is not None:
-            self._yaw = wrap_angle(self._yaw + turned)
+        if carried is not None:
+            self._yaw = carried
         if est is not None and est.accepted:
             yaw, yaw_from = wrap_angle(image_yaw + est.yaw), est.method
             if calibrating:
