@@ -7,11 +7,13 @@ off, the yaw error p50 / p90, and the episodes' SR. Each setting drives its own 
 
     .venv/bin/python bench/localisation_error.py [--seeds 900-902] [--tasks imitate,shortcut]
         [--place vlad|gt] [--base-error 0.05] [--settings odometry,calibrated,off]
-        [--out runs/localisation_error]
+        [--gate on|off|both] [--out runs/localisation_error]
 
 `--base-error`: the simulated base strays from its commands by that relative sigma
 (services/sim/base_error.py), so the odometry the position is carried by drifts;
 `calibrated` corrects the commanded turns by what the yaw fixes measured of the base.
+`--gate`: tracked settings with the fix gate (a fix that jumps waits for others to confirm
+it; the default), without it, or both side by side.
 
 Tune on validation scenes (< 100000); report on evaluation scenes.
 """
@@ -50,29 +52,38 @@ def pose_errors(truth: list, estimated: list) -> dict[str, list[float]]:
     return {"position_m": d.tolist(), "yaw_deg": dyaw.tolist()}
 
 
-def summary(results: list[dict], setting: str) -> str:
-    """One table line: the frames and episodes of `setting`."""
-    rows = [r for r in results if r.get("track") == setting and "error" not in r]
+def summary(results: list[dict], setting: str, gate: bool = True) -> str:
+    """One table line: the frames and episodes of `setting` (with the fix gate or without;
+    untracked settings have none)."""
+    gate = gate and setting != "off"
+    rows = [
+        r
+        for r in results
+        if r.get("track") == setting and r.get("gate", False) == gate and "error" not in r
+    ]
+    name = f"{setting}{', gate' if gate else ''}"
     pos = np.concatenate([r["position_m"] for r in rows] or [np.zeros(0)])
     yaw = np.concatenate([r["yaw_deg"] for r in rows] or [np.zeros(0)])
     if pos.size == 0:
-        return f"| {setting} | 0 | – | – | – | – | – |"
+        return f"| {name} | 0 | – | – | – | – | – | – |"
     sr = 100.0 * np.mean([r["success"] for r in rows])
     return (
-        f"| {setting} | {len(rows)} | {pos.size} | {np.median(pos):.2f} / "
-        f"{np.percentile(pos, 90):.2f} | {100 * np.mean(pos > 2.0):.0f} % | "
-        f"{np.median(yaw):.1f} / {np.percentile(yaw, 90):.1f} | {sr:.1f} |"
+        f"| {name} | {len(rows)} | {pos.size} | {np.median(pos):.2f} / "
+        f"{np.percentile(pos, 90):.2f} | {100 * np.mean(pos > 0.5):.1f} % | "
+        f"{100 * np.mean(pos > 2.0):.1f} % | {np.median(yaw):.1f} / "
+        f"{np.percentile(yaw, 90):.1f} | {sr:.1f} |"
     )
 
 
 def _one(args: tuple) -> dict:
     job, opts = args
     row, res = bench.traced_job(job, opts, record=True)
+    setting = {"track": opts.track, "gate": opts.gating}
     if res is None:
-        return {"key": job.key, "track": opts.track, "error": row["error"]}
+        return {"key": job.key, **setting, "error": row["error"]}
     steps = res.trajectory
     errors = pose_errors([s.pose for s in steps], [s.estimated_pose for s in steps])
-    return {"key": job.key, "track": opts.track, "success": row["success"], **errors}
+    return {"key": job.key, **setting, "success": row["success"], **errors}
 
 
 def main() -> None:
@@ -81,6 +92,7 @@ def main() -> None:
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--place", choices=("vlad", "gt"), default="vlad")
     ap.add_argument("--settings", default=",".join(SETTINGS), help="track settings to run")
+    ap.add_argument("--gate", choices=("on", "off", "both"), default="on")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument(
         "--base-error", type=float, default=0.0, help="the base's relative error (0: exact)"
@@ -95,15 +107,18 @@ def main() -> None:
     for s in settings:
         if s not in TRACKS:
             ap.error(f"--settings: {s!r}; choose from {', '.join(TRACKS)}")
+    gates = {"on": [True], "off": [False], "both": [False, True]}[a.gate]
+    runs = [(s, g) for s in settings for g in (gates if s != "off" else [False])]
     a.out.mkdir(parents=True, exist_ok=True)
     work = []
-    for setting in settings:
+    for setting, gate in runs:
         opts = bench.BenchOptions(
             out_dir=a.out,
             scene_version=2,
             perception="estimated",
             place=a.place,
             track=setting,
+            gate=gate,
             workers=1,
             base_error=a.base_error,
         )
@@ -115,11 +130,12 @@ def main() -> None:
         f"base error {a.base_error}"
     )
     print(
-        "| track | episodes | frames | position error p50 / p90 m | over 2 m | yaw error p50 / p90 deg | SR % |"
+        "| track | episodes | frames | position error p50 / p90 m | over 0.5 m | over 2 m "
+        "| yaw error p50 / p90 deg | SR % |"
     )
-    print("|---|---|---|---|---|---|---|")
-    for setting in settings:
-        print(summary(results, setting))
+    print("|---|---|---|---|---|---|---|---|")
+    for setting, gate in runs:
+        print(summary(results, setting, gate))
     print(f"frames: {a.out / 'errors.jsonl'}")
 
 

@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from evaluation import methods as method_registry
 from evaluation.experiments import Job, run_key
-from services.perception.config import REPROJECT, TRACK, TRACKS
+from services.perception.config import GATE, REPROJECT, TRACK, TRACKS
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, EscapeToward
 from services.sim.base_error import MAX_SIGMA
 
@@ -48,6 +48,9 @@ class BenchOptions:
     # VLAD-PR tracked: masks no feature matched take the map objects projected into them
     # from the tracked pose ("reproject": true in rows; rows made without it lack it)
     reproject: bool = REPROJECT
+    # VLAD-PR tracked: a fix that jumps from the carried pose waits for others to confirm it
+    # ("gate": true in rows; rows made without it lack it)
+    gate: bool = GATE
     # the refinement's free-path fallback (methods that refine); "off": the paper's alone
     path_fallback: str = "off"
     # the refinement with nothing free in any direction: "stop" (rows lack it) or "turn"
@@ -99,14 +102,19 @@ class BenchOptions:
             raise ValueError(f"weights_dir={str(self.weights_dir)!r}: no such directory")
 
     @property
+    def tracking(self) -> bool:
+        """Whether estimated perception carries its own pose: VLAD-PR tracked."""
+        return self.perception == "estimated" and self.place == "vlad" and self.track != "off"
+
+    @property
     def reprojecting(self) -> bool:
         """Whether estimated perception projects map nodes: VLAD-PR tracked only."""
-        return (
-            self.reproject
-            and self.perception == "estimated"
-            and self.place == "vlad"
-            and self.track != "off"
-        )
+        return self.reproject and self.tracking
+
+    @property
+    def gating(self) -> bool:
+        """Whether estimated perception gates its fixes: VLAD-PR tracked only."""
+        return self.gate and self.tracking
 
     def weights(self, method: method_registry.Method) -> Path | None:
         """The weights file `method` runs in this benchmark (None: it has none)."""
@@ -232,6 +240,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
         place=opts.place,
         track=opts.track,
         reproject=opts.reprojecting,
+        gate=opts.gating,
         path_fallback=opts.path_fallback,
         trapped=opts.trapped,
         escape=opts.escape,
@@ -319,6 +328,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
             out["track"] = opts.track
         if opts.reprojecting:
             out["reproject"] = True
+        if opts.gating:
+            out["gate"] = True
     if method.refine and opts.path_fallback != "off":
         out["path_fallback"] = opts.path_fallback
     if method.refine and opts.trapped != "stop":
@@ -398,6 +409,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 row.get("track", "off"),
                 row.get("base_error", 0.0),
                 row.get("reproject", False),
+                row.get("gate", False),
             )
             ours = (
                 opts.scene_version,
@@ -409,6 +421,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 opts.track if opts.perception != "gt" and opts.place == "vlad" else "off",
                 opts.base_error,
                 opts.reprojecting,
+                opts.gating,
             )
             _same_environment(results, row, opts)
             if theirs != ours:
@@ -416,10 +429,10 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                     f"{results} holds rows of scene version {theirs[0]} / localiser "
                     f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}, association "
                     f"{theirs[4]}, back views {theirs[5]}, track {theirs[6]}, base error "
-                    f"{theirs[7]}, reproject {theirs[8]}); this run is version {ours[0]} / "
-                    f"{ours[1]} / {ours[2]} (place {ours[3]}, association {ours[4]}, back "
-                    f"views {ours[5]}, track {ours[6]}, base error {ours[7]}, reproject "
-                    f"{ours[8]}): use another --out"
+                    f"{theirs[7]}, reproject {theirs[8]}, gate {theirs[9]}); this run is "
+                    f"version {ours[0]} / {ours[1]} / {ours[2]} (place {ours[3]}, association "
+                    f"{ours[4]}, back views {ours[5]}, track {ours[6]}, base error {ours[7]}, "
+                    f"reproject {ours[8]}, gate {ours[9]}): use another --out"
                 )
             _same_refinement(results, row, opts)
     return keys

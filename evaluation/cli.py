@@ -78,6 +78,11 @@ def bench(
         help="VLAD-PR tracked (IR_PERCEPTION_REPROJECT): masks no feature matched take the map "
         "objects whose node points, projected from the tracked pose, land in them",
     ),
+    gate: bool = typer.Option(
+        True,
+        help="VLAD-PR tracked (IR_PERCEPTION_GATE): a position fix more than 0.5 m or a yaw "
+        "more than 15 deg from the carried one waits until 3 agree",
+    ),
     path_fallback: str = typer.Option(
         "off",
         help="the BEV refinement's free-path fallback (IR_SAFETY_PATH_FALLBACK): off (the "
@@ -151,6 +156,7 @@ def bench(
             back_views=back_views,
             track=track,
             reproject=reproject,
+            gate=gate,
             path_fallback=path_fallback,
             trapped=trapped,
             escape=escape,

@@ -75,6 +75,7 @@ SETTINGS = (
     "back_views",
     "track",
     "reproject",
+    "gate",
     "base_error",
     "path_fallback",
     "trapped",

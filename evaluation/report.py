@@ -44,35 +44,43 @@ CI_NOTE = (
 )
 
 # estimated perception's settings in table order: (localiser, teach runs with back views,
-# VLAD-PR's position between PnP fixes, map nodes reprojected; rows made without tracking
-# lack "track", rows made without reprojection lack "reproject")
+# VLAD-PR's position between PnP fixes, map nodes reprojected, jumping fixes gated; rows
+# made without tracking lack "track", without reprojection "reproject", without the gate "gate")
 PERCEPTION_SETTINGS = tuple(
     setting
     for back in (False, True)
     for setting in (
-        ("gt", back, "off", False),
-        ("vlad", back, "off", False),
-        ("vlad", back, "odometry", False),
-        ("vlad", back, "calibrated", False),
-        ("vlad", back, "odometry", True),
-        ("vlad", back, "calibrated", True),
+        ("gt", back, "off", False, False),
+        ("vlad", back, "off", False, False),
+        ("vlad", back, "odometry", False, False),
+        ("vlad", back, "calibrated", False, False),
+        ("vlad", back, "odometry", True, False),
+        ("vlad", back, "calibrated", True, False),
+        ("vlad", back, "odometry", False, True),
+        ("vlad", back, "calibrated", False, True),
+        ("vlad", back, "odometry", True, True),
+        ("vlad", back, "calibrated", True, True),
     )
 )
 GT_PR = PERCEPTION_SETTINGS[0]
 PAIRED = ("sr", "spl")
 
 
-def _setting(row: dict) -> tuple[str, bool, str, bool]:
+Setting = tuple[str, bool, str, bool, bool]
+
+
+def _setting(row: dict) -> Setting:
     return (
         row.get("place", "gt"),
         bool(row.get("back_views", False)),
         row.get("track", "off"),
         bool(row.get("reproject", False)),
+        bool(row.get("gate", False)),
     )
 
 
-def _setting_label(setting: tuple[str, bool, str, bool]) -> str:
-    place, back, track, reproject = setting
+def _setting_label(setting: Setting) -> str:
+    place, back, track, reproject, gate = setting
     label = {"gt": "GT-PR", "vlad": "VLAD-PR"}[place]
     if track == "odometry":
         label += ", odometry between PnP fixes"
@@ -80,6 +88,8 @@ def _setting_label(setting: tuple[str, bool, str, bool]) -> str:
         label += ", calibrated odometry between PnP fixes"
     if reproject:
         label += ", map nodes reprojected"
+    if gate:
+        label += ", jumping fixes confirmed"
     return label + (", back views" if back else "")
 
 
@@ -687,7 +697,7 @@ def _learned_paired(est: list[dict]) -> list[str]:
     groups = group_rows(est, ("method", "setting", "task"))
     body = []
     for setting in PERCEPTION_SETTINGS:
-        ref = ("gt", setting[1], "off", False)  # GT-PR on the same maps
+        ref = ("gt", setting[1], "off", False, False)  # GT-PR on the same maps
         for b in MAIN_METHODS:
             if (setting, b) == (ref, OURS):
                 continue

@@ -10,7 +10,7 @@ from evaluation.methods import Method
 from services.controller.config import ControllerConfig
 from services.controller.logic import ControllerLogic
 from services.perception.__main__ import logic_for
-from services.perception.config import REPROJECT, TRACK, PerceptionConfig
+from services.perception.config import GATE, REPROJECT, TRACK, PerceptionConfig
 from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
@@ -36,6 +36,7 @@ class StackOptions:
     place: str = "gt"  # estimated perception's localiser: "gt" (GT-PR) or "vlad" (VLAD-PR)
     track: str = TRACK  # VLAD-PR's position between PnP fixes: "odometry" or "off"
     reproject: bool = REPROJECT  # VLAD-PR tracked: unmatched masks take projected map objects
+    gate: bool = GATE  # VLAD-PR tracked: a fix that jumps waits for others to confirm it
     # the refinement's free-path fallback (methods that refine): "off" = the paper's alone
     path_fallback: str = "off"
     trapped: str = "stop"  # the refinement with nothing free anywhere: stop or turn
@@ -108,6 +109,7 @@ def service_settings(
         "localize": opts.localize,
         "track": opts.track,
         "reproject": opts.reproject,
+        "gate": opts.gate,
     }
     planner = {
         "map_path": str(map_path),

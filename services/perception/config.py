@@ -19,6 +19,9 @@ TRACKS = ("off", "odometry", "calibrated")
 # estimated VLAD-PR tracked: unmatched masks take the map objects projected into them
 # (PerceptionConfig.reproject)
 REPROJECT = True
+# estimated VLAD-PR tracked: a fix that jumps is taken once others confirm it
+# (PerceptionConfig.gate)
+GATE = True
 
 
 class PerceptionConfig(ServiceConfig):
@@ -71,3 +74,8 @@ class PerceptionConfig(ServiceConfig):
     # matches next to nothing by its features). On validation scenes 900-935 (IntentReact, 144
     # episodes): SR 50.7 -> 70.1, paired +19.4 [+11.1, +27.8], Reverse 0 -> 17 of 36
     reproject: bool = REPROJECT
+    # estimated mode, VLAD-PR tracked: after the episode's first PnP fix, a position fix more
+    # than 0.5 m or a yaw more than 15 deg from the carried one is held until 3 within 10
+    # frames agree (services/perception/estimated/fixgate.py): a frame matched to a look-alike
+    # object moved the tracked position by metres, and every reprojected frame after it
+    gate: bool = GATE

@@ -86,6 +86,7 @@ class EstimatedPerceptionLogic(MapLogic):
             position=self.cfg.position,
             track=self.cfg.track,
             reproject=self.cfg.reproject,
+            gate=self.cfg.gate,
         )
         self.last_error = ""
         log.info(
@@ -158,6 +159,14 @@ class EstimatedPerceptionLogic(MapLogic):
             heading_known=self._measured or not searching,
         )
 
+    def _held_stats(self) -> dict:
+        """Per kind of fix (position, yaw): fixes that jumped and were held, and jumps taken
+        once others confirmed them (`FixGate`)."""
+        if self.pipeline is None or not self.pipeline.gate:
+            return {}
+        gates = {"position": self.pipeline.position_gate, "yaw": self.pipeline.yaw_gate}
+        return {k: {"held": g.held, "confirmed": g.confirmed} for k, g in gates.items()}
+
     def stats_extra(self) -> dict:
         return {
             "mode": "estimated",
@@ -169,6 +178,7 @@ class EstimatedPerceptionLogic(MapLogic):
             "position_from": dict(self.pipeline.position_counts) if self.pipeline else {},
             "place_from": dict(self.pipeline.place_counts) if self.pipeline else {},
             "matched_by": dict(self.pipeline.match_counts) if self.pipeline else {},
+            "fixes_held": self._held_stats(),
             "stage_ms": {k: round(v, 1) for k, v in self.stage_ms.items()},
             "odometry": self._odometry_stats(),
         }

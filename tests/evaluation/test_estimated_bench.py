@@ -88,6 +88,7 @@ def test_rows_of_another_perception_are_not_resumed(tmp_path):
         "place": "vlad",
         "track": "odometry",
         "reproject": True,
+        "gate": True,
     }
     results.write_text(json.dumps(row) + "\n")
     est = BenchOptions(out_dir=tmp_path, scene_version=2, perception="estimated", place="vlad")
@@ -116,6 +117,7 @@ def test_rows_of_maps_with_back_views_are_not_resumed_without(tmp_path):
     results.write_text(
         json.dumps(
             {**row, "place": "vlad", "back_views": True, "track": "odometry", "reproject": True}
+            | {"gate": True}
         )
         + "\n"
     )
@@ -155,14 +157,34 @@ def test_tracked_vlad_rows_made_without_reprojection_are_not_resumed_with_it(tmp
     results.write_text(json.dumps({**row, "place": "vlad", "track": "odometry"}) + "\n")
     est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
     assert BenchOptions(**est).reprojecting
-    assert done_keys(results, BenchOptions(**est, reproject=False)) == {"k"}
-    with pytest.raises(SystemExit, match="reproject False\\); this run .* reproject True\\)"):
-        done_keys(results, BenchOptions(**est))
+    assert done_keys(results, BenchOptions(**est, reproject=False, gate=False)) == {"k"}
+    with pytest.raises(SystemExit, match="reproject False, .*\\); this run .* reproject True, "):
+        done_keys(results, BenchOptions(**est, gate=False))
     assert not BenchOptions(**est, track="off").reprojecting
     assert not BenchOptions(**{**est, "place": "gt"}).reprojecting
     method = method_registry.get("intentreact")
     assert _regime(BenchOptions(**est), method)["reproject"] is True
     assert "reproject" not in _regime(BenchOptions(**{**est, "place": "gt"}), method)
+
+
+def test_tracked_vlad_rows_made_without_the_fix_gate_are_not_resumed_with_it(tmp_path):
+    """The fix gate is VLAD-PR tracked's (on by default): rows made before it lack "gate",
+    another regime; GT-PR and untracked VLAD-PR never gate."""
+    results = tmp_path / "results.jsonl"
+    row = {"key": "k", "scene_version": 2, "localize": "position", "perception": "estimated"}
+    row |= {"place": "vlad", "track": "odometry", "reproject": True}
+    results.write_text(json.dumps(row) + "\n")
+    est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
+    assert BenchOptions(**est).gating
+    assert done_keys(results, BenchOptions(**est, gate=False)) == {"k"}
+    with pytest.raises(SystemExit, match="gate False\\); this run .* gate True\\)"):
+        done_keys(results, BenchOptions(**est))
+    assert not BenchOptions(**est, track="off").gating
+    assert not BenchOptions(**{**est, "place": "gt"}).gating
+    method = method_registry.get("intentreact")
+    assert _regime(BenchOptions(**est), method)["gate"] is True
+    assert "gate" not in _regime(BenchOptions(**est, gate=False), method)
+    assert "gate" not in _regime(BenchOptions(**{**est, "place": "gt"}), method)
 
 
 def test_estimated_perception_is_refused_where_it_cannot_run(tmp_path):
@@ -180,9 +202,14 @@ def test_pose_errors_and_their_table_line():
     assert e["yaw_deg"] == pytest.approx([5.7296, 177.6169], abs=1e-3)  # wrapped
     from localisation_error import summary
 
-    rows = [{"track": "odometry", "success": True, **e}, {"track": "off", "error": "x"}]
+    rows = [
+        {"track": "odometry", "gate": True, "success": True, **e},
+        {"track": "odometry", "gate": False, "success": False, **e},
+        {"track": "off", "gate": False, "error": "x"},
+    ]
     assert (
         summary(rows, "odometry")
-        == "| odometry | 1 | 2 | 2.50 / 4.50 | 50 % | 91.7 / 160.4 | 100.0 |"
+        == "| odometry, gate | 1 | 2 | 2.50 / 4.50 | 50.0 % | 50.0 % | 91.7 / 160.4 | 100.0 |"
     )
-    assert summary(rows, "off") == "| off | 0 | – | – | – | – | – |"
+    assert summary(rows, "odometry", gate=False).endswith("| 0.0 |")  # its own episodes
+    assert summary(rows, "off") == "| off | 0 | – | – | – | – | – | – |"

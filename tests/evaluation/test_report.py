@@ -428,7 +428,12 @@ def test_tracked_vlad_rows_are_their_own_setting_paired_against_gt_pr(tmp_path):
     tracked = dict(vlad, track="odometry", success=True, final_distance=0.0)
     calibrated = dict(vlad, track="calibrated")  # failed, as untracked
     reprojected = dict(tracked, reproject=True, success=False)  # a setting of its own
-    lines = learned_perception_table([gt_ir, gt_or, vlad, tracked, calibrated, reprojected])
+    gated = dict(reprojected, gate=True, success=True, final_distance=0.0)  # and another
+    lines = learned_perception_table([gt_ir, gt_or, vlad, tracked, calibrated, reprojected, gated])
+    assert (
+        "| intentreact (VLAD-PR, odometry between PnP fixes, map nodes reprojected, jumping "
+        "fixes confirmed) | 100.0 / 100.0 " in "\n".join(lines)
+    )
     assert (
         "| intentreact (VLAD-PR, odometry between PnP fixes, map nodes reprojected) | 0.0 / 0.0 "
         in "\n".join(lines)

@@ -29,6 +29,13 @@ from services.perception.estimated.features import (
     matched_points,
     verified_matches,
 )
+from services.perception.estimated.fixgate import (
+    POSITION_AGREE_M,
+    POSITION_JUMP_M,
+    YAW_AGREE,
+    YAW_JUMP,
+    FixGate,
+)
 from services.perception.estimated.mapfeatures import CONTRAST
 from services.perception.estimated.odometry import OdometryCalibration
 from services.perception.estimated.vlad import PlaceIndex, Vocabulary
@@ -83,6 +90,7 @@ class EstimatedPerception:
         position: str = "image",
         track: str = "off",
         reproject: bool = False,
+        gate: bool = False,
     ) -> None:
         """`position`: "image" = the localised map image's position (the paper's); "pnp" =
         that image's pose moved by the robot's offset from it, PnP of the matches with the
@@ -95,7 +103,9 @@ class EstimatedPerception:
         (a truth pose given) keeps the paper's. `reproject` (with `track`): a frame mask no
         feature matched takes the object whose map node points land in it, projected from
         the tracked pose since the episode's first PnP fix, where the frame's depth there
-        agrees (`reprojected_nodes`)."""
+        agrees (`reprojected_nodes`). `gate` (with `track`): after the episode's first PnP
+        fix, a position or yaw fix that jumps from the carried one is taken only once others
+        confirm it (`FixGate`)."""
         if position not in ("image", "pnp"):
             raise ValueError(f"position={position!r}: choose image or pnp")
         if track not in TRACKS:
@@ -114,6 +124,10 @@ class EstimatedPerception:
         self.position = position
         self.track = track
         self.reproject = reproject
+        self.gate = gate
+        self.position_gate = FixGate(POSITION_JUMP_M, POSITION_AGREE_M)
+        self.yaw_gate = FixGate(YAW_JUMP, YAW_AGREE, angular=True)
+        self._frame = 0  # frames this episode
         self.index: PlaceIndex | None = None
         if vocabulary is not None:
             self.index = PlaceIndex(vocabulary, topo.intrinsics)
@@ -136,6 +150,9 @@ class EstimatedPerception:
         """A new episode: no yaw or position to carry, a fresh calibration."""
         self._yaw = self._xy = None
         self._fixed = False
+        self._frame = 0
+        self.position_gate.reset()
+        self.yaw_gate.reset()
         self.calibrator = YawOffsetCalibrator()
         self.odometry = OdometryCalibration()
 
@@ -199,6 +216,8 @@ class EstimatedPerception:
         feats = extract_rootsift(rgb, contrast_threshold=CONTRAST)
         lap("features")
         tracking = self.track != "off" and truth_pose is None  # GT-PR: the paper's
+        gating = self.gate and tracking and self._fixed
+        frame, self._frame = self._frame, self._frame + 1
         calibrating = tracking and self.track == "calibrated"
         if calibrating:
             turned = self.odometry.turn(turned, moved)
@@ -267,10 +286,13 @@ class EstimatedPerception:
                     drop=self.topo.camera_height - camera_height,
                     camera_height=camera_height,
                 )
-                key = "pnp" if off.accepted else "image"
-                self.position_counts[key] = self.position_counts.get(key, 0) + 1
                 if off.accepted:
                     fix = offset_position(tuple(self.topo.image_poses[loc]), off)
+                    if gating and self._xy is not None:
+                        if not self.position_gate.accept(frame, self._xy, fix):
+                            fix = None  # held: the carried position stands
+                key = "image" if not off.accepted else "pnp" if fix is not None else "held"
+                self.position_counts[key] = self.position_counts.get(key, 0) + 1
         if fix is not None:
             x, y = fix
             self._fixed = True
@@ -279,8 +301,12 @@ class EstimatedPerception:
         self._xy = (x, y)
         if carried is not None:
             self._yaw = carried
-        if est is not None and est.accepted:
-            yaw, yaw_from = wrap_angle(image_yaw + est.yaw), est.method
+        measured = None if est is None or not est.accepted else wrap_angle(image_yaw + est.yaw)
+        if measured is not None and gating and carried is not None:
+            if not self.yaw_gate.accept(frame, carried, measured):
+                measured = None  # held: the carried yaw stands
+        if measured is not None and est is not None:
+            yaw, yaw_from = measured, est.method
             if calibrating:
                 self.odometry.fix(yaw)
         elif self._yaw is not None:  # the last estimate, turned by what was commanded since

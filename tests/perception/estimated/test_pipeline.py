@@ -235,6 +235,8 @@ def test_the_logic_turns_the_yaw_by_the_commanded_rate_within_an_episode(world):
     assert logic.stats_extra()["place_from"].get("odometry") == 1
     assert logic.stats_extra()["odometry"] == {}  # no calibration unless track="calibrated"
     assert set(logic.stats_extra()["matched_by"]) == {"features", "reprojected"}
+    held = {"held": 0, "confirmed": 0}  # the fix gate (on by default): nothing jumped
+    assert logic.stats_extra()["fixes_held"] == {"position": held, "yaw": held}
     black.episode_id = "another"
     logic.handle(keys.FRAME, black, 0.6)
     assert logic.stats_extra()["yaw_from"].get("fallback", 0) == 1  # nothing carried over
@@ -396,3 +398,51 @@ def test_reprojection_matches_a_robot_turned_back_by_where_the_map_put_things(wo
     gt = tracked(reproject=True)
     for _ in range(2):
         assert gt(obs.rgb, obs.depth, 0.4, obs.intrinsics, truth_pose=_pose).reprojected == 0
+
+
+def test_a_fix_that_jumps_from_the_tracked_pose_waits_until_three_agree(world):
+    """gate (with tracking): after a PnP fix, a frame from a place metres away that the
+    odometry says the robot never drove to is held (the tracked position stands) and taken on
+    the third such frame; a view the odometry says has turned 34 deg keeps the carried yaw
+    until three yaw fixes agree. Without the gate each is taken at once."""
+    vocab = load_vocabulary(world["cfg"].vocabulary)
+    topo = world["topo"]
+
+    def tracked(gate):
+        return EstimatedPerception(
+            topo, world["feats"], world["seg"], vocab, track="odometry", gate=gate
+        )
+
+    fixed = []  # frames PnP places, with a measured yaw
+    for pose, obs in world["frames"]:
+        p = tracked(True)
+        est = p(obs.rgb, obs.depth, 0.4, obs.intrinsics)
+        if p.position_counts.get("pnp") and est.yaw_from not in ("fallback", "odometry"):
+            fixed.append((pose, obs, est))
+    a = fixed[0]
+    b = next(f for f in fixed if math.dist(f[0][:2], a[0][:2]) > 1.0)
+    for gate in (True, False):
+        p = tracked(gate)
+        start = p(a[1].rgb, a[1].depth, 0.4, a[1].intrinsics).pose
+        seen = [p(b[1].rgb, b[1].depth, 0.4, b[1].intrinsics).pose for _ in range(3)]
+        moved = [math.dist(s[:2], start[:2]) for s in seen]
+        if gate:
+            assert moved[:2] == [0.0, 0.0], moved
+            assert math.dist(seen[2][:2], b[2].pose[:2]) < 0.05
+            assert p.position_counts == {"pnp": 2, "held": 2}
+        else:
+            assert all(math.dist(s[:2], b[2].pose[:2]) < 0.05 for s in seen), seen
+    turn = 0.6
+    for gate in (True, False):
+        p = tracked(gate)
+        yaw0 = p(a[1].rgb, a[1].depth, 0.4, a[1].intrinsics).pose[2]
+        first = p(a[1].rgb, a[1].depth, 0.4, a[1].intrinsics, turned=turn)
+        later = [p(a[1].rgb, a[1].depth, 0.4, a[1].intrinsics) for _ in range(2)]
+        if gate:  # held twice: the commanded turn stands, then the view's yaw is taken
+            assert [e.yaw_from for e in (first, later[0])] == ["odometry", "odometry"]
+            assert first.pose[2] == pytest.approx(wrap_angle(yaw0 + turn))
+            assert later[1].yaw_from not in ("odometry", "fallback")
+            assert abs(wrap_angle(later[1].pose[2] - yaw0)) < math.radians(3)
+            assert (p.yaw_gate.held, p.yaw_gate.confirmed) == (2, 1)
+        else:
+            assert abs(wrap_angle(first.pose[2] - yaw0)) < math.radians(3)
