@@ -77,5 +77,7 @@ class PerceptionConfig(ServiceConfig):
     # estimated mode, VLAD-PR tracked: after the episode's first PnP fix, a position fix more
     # than 0.5 m or a yaw more than 15 deg from the carried one is held until 3 within 10
     # frames agree (services/perception/estimated/fixgate.py): a frame matched to a look-alike
-    # object moved the tracked position by metres, and every reprojected frame after it
+    # object moved the tracked position by metres, and every reprojected frame after it. On
+    # validation scenes (IntentReact): 900-935 within noise (SR +0.7 [-4.9, +6.2]); 900-911 on
+    # a base 5 % off its commands SR +10.4 [+0.0, +20.8], level with the exact base
     gate: bool = GATE
