@@ -13,6 +13,7 @@ from evaluation.experiments import (
     jobs,
     parse_episodes,
 )
+from services.perception.config import GATE, REPROJECT
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD
 from services.sim.base_error import MAX_SIGMA
 from shared.conventions import EVAL_SEED_START, parse_seeds
@@ -74,12 +75,12 @@ def bench(
         "or off (the localised image's)",
     ),
     reproject: bool = typer.Option(
-        True,
+        REPROJECT,
         help="VLAD-PR tracked (IR_PERCEPTION_REPROJECT): masks no feature matched take the map "
         "objects whose node points, projected from the tracked pose, land in them",
     ),
     gate: bool = typer.Option(
-        True,
+        GATE,
         help="VLAD-PR tracked (IR_PERCEPTION_GATE): a position fix more than 0.5 m or a yaw "
         "more than 15 deg from the carried one waits until 3 agree",
     ),

@@ -52,14 +52,12 @@ PERCEPTION_SETTINGS = tuple(
     for setting in (
         ("gt", back, "off", False, False),
         ("vlad", back, "off", False, False),
-        ("vlad", back, "odometry", False, False),
-        ("vlad", back, "calibrated", False, False),
-        ("vlad", back, "odometry", True, False),
-        ("vlad", back, "calibrated", True, False),
-        ("vlad", back, "odometry", False, True),
-        ("vlad", back, "calibrated", False, True),
-        ("vlad", back, "odometry", True, True),
-        ("vlad", back, "calibrated", True, True),
+        *(
+            ("vlad", back, track, reproject, gate)
+            for gate in (False, True)
+            for reproject in (False, True)
+            for track in ("odometry", "calibrated")
+        ),
     )
 )
 GT_PR = PERCEPTION_SETTINGS[0]

@@ -62,7 +62,7 @@ class FixGate:
 
     def _offset(self, carried, fix) -> np.ndarray:
         d = np.atleast_1d(np.asarray(fix, np.float64) - np.asarray(carried, np.float64))
-        return np.array([wrap_angle(float(a)) for a in d]) if self.angular else d
+        return wrap_angle(d) if self.angular else d
 
     def accept(self, frame: int, carried, fix) -> bool:
         offset = self._offset(carried, fix)
