@@ -7,13 +7,15 @@ off, the yaw error p50 / p90, and the episodes' SR. Each setting drives its own 
 
     .venv/bin/python bench/localisation_error.py [--seeds 900-902] [--tasks imitate,shortcut]
         [--place vlad|gt] [--base-error 0.05] [--settings odometry,calibrated,off]
-        [--gate on|off|both] [--out runs/localisation_error]
+        [--gate on|off|both] [--odometry none,0.02] [--out runs/localisation_error]
 
 `--base-error`: the simulated base strays from its commands by that relative sigma
 (services/sim/base_error.py), so the odometry the position is carried by drifts;
 `calibrated` corrects the commanded turns by what the yaw fixes measured of the base.
 `--gate`: tracked settings with the fix gate (a fix that jumps waits for others to confirm
-it; the default), without it, or both side by side.
+it; the default), without it, or both side by side. `--odometry`: the base publishing its
+odometry with that relative error (services/sim/odometry.py), which the pose is then carried
+by instead of the commands; "none" (the default) publishes none; a list runs each.
 
 Tune on validation scenes (< 100000); report on evaluation scenes.
 """
@@ -52,16 +54,22 @@ def pose_errors(truth: list, estimated: list) -> dict[str, list[float]]:
     return {"position_m": d.tolist(), "yaw_deg": dyaw.tolist()}
 
 
-def summary(results: list[dict], setting: str, gate: bool = True) -> str:
+def summary(
+    results: list[dict], setting: str, gate: bool = True, odometry: float | None = None
+) -> str:
     """One table line: the frames and episodes of `setting` (with the fix gate or without;
-    untracked settings have none)."""
+    untracked settings have none), on a base publishing its odometry with that error or not."""
     gate = gate and setting != "off"
     rows = [
         r
         for r in results
-        if r.get("track") == setting and r.get("gate", False) == gate and "error" not in r
+        if r.get("track") == setting
+        and r.get("gate", False) == gate
+        and r.get("odometry") == odometry
+        and "error" not in r
     ]
     name = f"{setting}{', gate' if gate else ''}"
+    name += "" if odometry is None else f", base odometry {odometry:g}"
     pos = np.concatenate([r["position_m"] for r in rows] or [np.zeros(0)])
     yaw = np.concatenate([r["yaw_deg"] for r in rows] or [np.zeros(0)])
     if pos.size == 0:
@@ -78,7 +86,7 @@ def summary(results: list[dict], setting: str, gate: bool = True) -> str:
 def _one(args: tuple) -> dict:
     job, opts = args
     row, res = bench.traced_job(job, opts, record=True)
-    setting = {"track": opts.track, "gate": opts.gating}
+    setting = {"track": opts.track, "gate": opts.gating, "odometry": opts.odometry}
     if res is None:
         return {"key": job.key, **setting, "error": row["error"]}
     steps = res.trajectory
@@ -97,8 +105,19 @@ def main() -> None:
     ap.add_argument(
         "--base-error", type=float, default=0.0, help="the base's relative error (0: exact)"
     )
+    ap.add_argument(
+        "--odometry",
+        default="none",
+        help="the base's odometry error(s), comma-separated; none: it publishes none",
+    )
     ap.add_argument("--out", type=Path, default=REPO / "runs" / "localisation_error")
     a = ap.parse_args()
+    try:
+        odometries = [
+            None if o.strip() == "none" else float(o) for o in a.odometry.split(",") if o.strip()
+        ]
+    except ValueError:
+        ap.error(f"--odometry {a.odometry!r}: comma-separated relative errors or none")
     tasks = [t.strip() for t in a.tasks.split(",") if t.strip()]
     settings = [s.strip() for s in a.settings.split(",") if s.strip()]
     for t in tasks:
@@ -108,10 +127,12 @@ def main() -> None:
         if s not in TRACKS:
             ap.error(f"--settings: {s!r}; choose from {', '.join(TRACKS)}")
     gates = {"on": [True], "off": [False], "both": [False, True]}[a.gate]
-    runs = [(s, g) for s in settings for g in (gates if s != "off" else [False])]
+    runs = [
+        (s, g, o) for o in odometries for s in settings for g in (gates if s != "off" else [False])
+    ]
     a.out.mkdir(parents=True, exist_ok=True)
     work = []
-    for setting, gate in runs:
+    for setting, gate, odometry in runs:
         opts = bench.BenchOptions(
             out_dir=a.out,
             scene_version=2,
@@ -121,6 +142,7 @@ def main() -> None:
             gate=gate,
             workers=1,
             base_error=a.base_error,
+            odometry=odometry,
         )
         for seed in parse_seeds(a.seeds):
             work += [(Job("main", "intentreact", seed, t), opts) for t in tasks]
@@ -134,8 +156,8 @@ def main() -> None:
         "| yaw error p50 / p90 deg | SR % |"
     )
     print("|---|---|---|---|---|---|---|---|")
-    for setting, gate in runs:
-        print(summary(results, setting, gate))
+    for setting, gate, odometry in runs:
+        print(summary(results, setting, gate, odometry))
     print(f"frames: {a.out / 'errors.jsonl'}")
 
 

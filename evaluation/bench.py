@@ -64,6 +64,9 @@ class BenchOptions:
     weights_dir: Path | None = None
     # how far the simulated base strays from its commands (relative sigma; rows of 0 lack it)
     base_error: float = 0.0
+    # the error of the odometry the simulated base publishes (relative sigma); None: it
+    # publishes none, and what carries a pose integrates the commands (rows lack it)
+    odometry: float | None = None
 
     def __post_init__(self) -> None:
         if self.path_fallback not in ("off", "stuck", "blocked"):
@@ -98,6 +101,8 @@ class BenchOptions:
             raise ValueError(
                 f"base_error={self.base_error!r}: a relative sigma in [0, {MAX_SIGMA}]"
             )
+        if self.odometry is not None and not 0.0 <= self.odometry <= MAX_SIGMA:
+            raise ValueError(f"odometry={self.odometry!r}: a relative sigma in [0, {MAX_SIGMA}]")
         if self.weights_dir is not None and not Path(self.weights_dir).is_dir():
             raise ValueError(f"weights_dir={str(self.weights_dir)!r}: no such directory")
 
@@ -262,6 +267,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
             scene_version=opts.scene_version,
             goal_object=goal,
             base_error=opts.base_error,
+            odometry=opts.odometry,
         )
     else:
         stack = build_stack(
@@ -286,6 +292,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
                 rgb=opts.perception == "estimated",
                 truth=opts.perception == "gt",
                 base_error=opts.base_error,
+                odometry=opts.odometry,
             ),
             method.name,
             job.experiment,
@@ -342,6 +349,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
             out["escape_memory_s"] = opts.escape_memory_s
     if opts.base_error > 0:
         out["base_error"] = opts.base_error
+    if opts.odometry is not None:
+        out["odometry"] = opts.odometry
     if env := _environment(opts, method):
         out["env"] = env
     return out
@@ -410,6 +419,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 row.get("base_error", 0.0),
                 row.get("reproject", False),
                 row.get("gate", False),
+                row.get("odometry"),
             )
             ours = (
                 opts.scene_version,
@@ -422,6 +432,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 opts.base_error,
                 opts.reprojecting,
                 opts.gating,
+                opts.odometry,
             )
             _same_environment(results, row, opts)
             if theirs != ours:
@@ -429,10 +440,11 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                     f"{results} holds rows of scene version {theirs[0]} / localiser "
                     f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}, association "
                     f"{theirs[4]}, back views {theirs[5]}, track {theirs[6]}, base error "
-                    f"{theirs[7]}, reproject {theirs[8]}, gate {theirs[9]}); this run is "
-                    f"version {ours[0]} / {ours[1]} / {ours[2]} (place {ours[3]}, association "
-                    f"{ours[4]}, back views {ours[5]}, track {ours[6]}, base error {ours[7]}, "
-                    f"reproject {ours[8]}, gate {ours[9]}): use another --out"
+                    f"{theirs[7]}, reproject {theirs[8]}, gate {theirs[9]}, odometry "
+                    f"{theirs[10]}); this run is version {ours[0]} / {ours[1]} / {ours[2]} "
+                    f"(place {ours[3]}, association {ours[4]}, back views {ours[5]}, track "
+                    f"{ours[6]}, base error {ours[7]}, reproject {ours[8]}, gate {ours[9]}, "
+                    f"odometry {ours[10]}): use another --out"
                 )
             _same_refinement(results, row, opts)
     return keys

@@ -118,6 +118,14 @@ def bench(
         "(IR_SIM_BASE_ERROR): per-episode scale and curvature errors and per-step slip, so "
         "what integrates the commands drifts as on a real base; 0: it drives them exactly",
     ),
+    odometry: float | None = typer.Option(
+        None,
+        min=0.0,
+        max=MAX_SIGMA,
+        help="the simulated base publishes its odometry on base/odom with this relative "
+        "error (IR_SIM_ODOMETRY), and estimated perception and the safety layer carry their "
+        "poses by it instead of the commands; unset: the base publishes none",
+    ),
     weights_dir: Path | None = typer.Option(
         None,
         help="read the networks' weights (the same file names) from here instead of the "
@@ -165,6 +173,7 @@ def bench(
             escape_memory_s=escape_memory,
             weights_dir=weights_dir,
             base_error=base_error,
+            odometry=odometry,
         )
         check_runnable(todo, opts)  # before anything runs
     except ValueError as e:

@@ -77,6 +77,7 @@ SETTINGS = (
     "reproject",
     "gate",
     "base_error",
+    "odometry",
     "path_fallback",
     "trapped",
     "escape",

@@ -26,6 +26,7 @@ def episode_configs(
     max_steps: int,
     scene_version: int = 1,
     base_error: float = 0.0,
+    odometry: float | None = None,
 ) -> dict[str, ServiceConfig]:
     """The typed configs of this episode: those of the in-process stack plus the lock-step
     simulator service waiting for the reset."""
@@ -40,6 +41,7 @@ def episode_configs(
             "resend_s": 30.0,  # a lost frame is re-sent; in lock-step nothing else is due
             "scene_version": scene_version,
             "base_error": base_error,
+            "odometry": odometry,
         }
     )
     return cfgs
@@ -57,12 +59,15 @@ def run_distributed(
     scene_version: int = 1,
     goal_object: int | None = None,
     base_error: float = 0.0,
+    odometry: float | None = None,
 ) -> EpisodeResult:
     """`goal_object`: the map's goal node when it is not the episode's true object (an
     estimated map's goal is the estimated object covering it)."""
     t0 = time.perf_counter()
     goal = base.goal_object if goal_object is None else goal_object
-    cfgs = episode_configs(job, map_path, goal, opts, max_steps, scene_version, base_error)
+    cfgs = episode_configs(
+        job, map_path, goal, opts, max_steps, scene_version, base_error, odometry
+    )
     bias_deg = opts.intent_bias_deg
     log_path = log_dir / f"{job.key.replace('|', '_')}.log"
     with StackSession(cfgs, log_path) as stack:

@@ -72,10 +72,12 @@ def sim_config(
     scene_version: int = 1,
     truth: bool = True,
     base_error: float = 0.0,
+    odometry: float | None = None,
 ) -> SimServiceConfig:
     """The lock-step simulator service's settings for benchmark episodes; `truth`: instance
     ids and pose in the camera frame (GT perception); `base_error`: how far the base strays
-    from its commands (services/sim/base_error.py)."""
+    from its commands (services/sim/base_error.py); `odometry`: the error of the odometry it
+    publishes (services/sim/odometry.py; None: none)."""
     return SimServiceConfig(
         mode="lockstep",
         step_dt=CONTROL_DT,
@@ -84,6 +86,7 @@ def sim_config(
         send_truth=truth,
         scene_version=scene_version,
         base_error=base_error,
+        odometry=odometry,
         max_age_s=0.0,
     )
 
@@ -95,9 +98,10 @@ def sim_logic_for(
     rgb: bool = False,
     truth: bool = True,
     base_error: float = 0.0,
+    odometry: float | None = None,
 ) -> SimLogic:
     """The sim service's own logic over an already built world (reused per scene)."""
-    cfg = sim_config(max_steps, rgb, sim.scene.version, truth, base_error)
+    cfg = sim_config(max_steps, rgb, sim.scene.version, truth, base_error, odometry)
     return SimLogic(cfg, world=(sim, geo))
 
 
@@ -125,6 +129,9 @@ def run_episode(
             break
         now = time.time()
         stack.publish(keys.SIM_TRUTH, truth, now)  # read only by GT-PR's evaluation localiser
+        for key, odom in out:
+            if key == keys.ODOM:  # the base's odometry, before the frame it goes with
+                stack.publish(keys.ODOM, odom, now)
         published = stack.publish(keys.FRAME, frame, now)
         cmd = next((m for k, m in published if isinstance(m, VelocityCommand)), None)
         if record:

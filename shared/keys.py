@@ -16,6 +16,7 @@ CMD = "safety/cmd"
 GOAL = "goal"
 SIM_TRUTH = "sim/truth"
 SIM_RESET = "sim/reset"
+ODOM = "base/odom"  # the base's measured motion (a robot's driver, or IR_SIM_ODOMETRY)
 TELEOP = "teleop/cmd"  # operator (v, w) from `intentreact teleop`; safety clamps and checks it
 
 HEALTH_ALL = "health/*"

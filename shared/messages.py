@@ -207,6 +207,23 @@ class VelocityCommand(Message):
         return self
 
 
+class Odometry(Message):
+    """The base's own measure of its motion (`base/odom`): its pose in its odometry frame,
+    integrated from its encoders since it started (the simulator: since the episode began),
+    and the speeds it measured. `stamp` is when the pose held."""
+
+    pose: Pose
+    v: float = 0.0  # m/s
+    w: float = 0.0  # rad/s
+    episode_id: str = ""  # the simulator's episode; a real base leaves it empty
+
+    @model_validator(mode="after")
+    def _finite(self) -> Odometry:
+        if not all(math.isfinite(x) for x in (*self.pose, self.v, self.w)):
+            raise ValueError(f"pose={self.pose}, v={self.v}, w={self.w}: must be finite")
+        return self
+
+
 class SimTruth(Message):
     schema_version: ClassVar[tuple[int, int]] = (1, 1)  # 1.1: v, w
     pose: Pose

@@ -22,10 +22,22 @@ from pathlib import Path
 from shared import keys
 
 OPERATOR = "operator"
-SERVICES = ("perception", "planner", "controller", "safety", "sim", "camera", "viz", "launcher")
+# "base": a robot's base driver, the one that publishes its odometry on base/odom
+SERVICES = (
+    "perception",
+    "planner",
+    "controller",
+    "safety",
+    "sim",
+    "camera",
+    "base",
+    "viz",
+    "launcher",
+)
 # key suffix -> the roles that may publish it; every other identity is refused by the router
 PRIVILEGED: dict[str, tuple[str, ...]] = {
     keys.CMD: ("safety",),
+    keys.ODOM: ("sim", "base"),  # it moves the pose that perception and safety carry
     keys.intent("operator"): (OPERATOR,),
     keys.INTENT_SELECT: (OPERATOR,),
     keys.GOAL: (OPERATOR,),

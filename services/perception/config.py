@@ -81,3 +81,7 @@ class PerceptionConfig(ServiceConfig):
     # validation scenes (IntentReact): 900-935 within noise (SR +0.7 [-4.9, +6.2]); 900-911 on
     # a base 5 % off its commands SR +10.4 [+0.0, +20.8], level with the exact base
     gate: bool = GATE
+    # estimated mode: the motion between frames that carries the yaw and position is the
+    # base's own measure (base/odom, shared/odometry.py) wherever it comes with the frames,
+    # the commands heard on safety/cmd elsewhere; false: always the commands
+    base_odometry: bool = True

@@ -2,7 +2,8 @@
 Pure (no Zenoh); the same messages as GT perception, so nothing downstream changes.
 
 Inputs: camera/frame (latest), goal (fifo; a Goal with `map_path` switches the map),
-planner/guidance (latest: its subgoal calibrates the yaw fallback) and, for GT-PR only,
+planner/guidance (latest: its subgoal calibrates the yaw fallback), safety/cmd (latest) and
+base/odom (fifo: the base's measured motion, preferred to the commands where it comes) and, for GT-PR only,
 sim/truth (latest: the true position to localise by). Without a usable map it publishes the
 objects with no matches and localized_image -1, as GT perception does."""
 
@@ -27,10 +28,12 @@ from shared.messages import (
     Goal,
     Guidance,
     Message,
+    Odometry,
     PerceptionObjects,
     SimTruth,
     VelocityCommand,
 )
+from shared.odometry import FrameMotion, turned_moved
 from shared.service import Reject
 from shared.topomap import MapError
 
@@ -47,6 +50,7 @@ class EstimatedPerceptionLogic(MapLogic):
             keys.GOAL: (Goal, "fifo"),
             keys.GUIDANCE: (Guidance, "latest"),
             keys.CMD: (VelocityCommand, "latest"),  # odometry: carries the yaw (and position)
+            keys.ODOM: (Odometry, "fifo"),  # the base's own odometry, where it has one
         }
         if cfg.place == "gt":
             self.inputs[keys.SIM_TRUTH] = (SimTruth, "latest")
@@ -59,6 +63,7 @@ class EstimatedPerceptionLogic(MapLogic):
         self.truth: SimTruth | None = None
         self.subgoal = -1
         self._v, self._w = 0.0, 0.0  # the latest commanded speed (m/s) and turn rate (rad/s)
+        self.motion = FrameMotion(cfg.base_odometry)
         self._last: tuple[str, float] | None = None  # (episode, stamp) of the previous frame
         self._started = 0.0  # the episode's first frame stamp
         self._measured = False  # a yaw was accepted this episode
@@ -114,6 +119,10 @@ class EstimatedPerceptionLogic(MapLogic):
             assert isinstance(msg, VelocityCommand)
             self._v, self._w = float(msg.v), float(msg.w)
             return []
+        if key == keys.ODOM:
+            assert isinstance(msg, Odometry)
+            self.motion.odometry(msg)
+            return []
         assert isinstance(msg, CameraFrame)
         if msg.rgb is None:
             raise Reject("no_rgb", "estimated perception needs colour frames (IR_SIM_SEND_RGB)")
@@ -129,10 +138,13 @@ class EstimatedPerceptionLogic(MapLogic):
                 raise Reject("no_truth", "GT-PR localises by sim/truth; none has arrived yet")
             truth_pose = self.truth.pose
         turned = moved = 0.0
+        measured = self.motion.between(frame.stamp, frame.episode_id)
         if self._last is None or self._last[0] != frame.episode_id or frame.stamp < self._last[1]:
             self.pipeline.reset()  # a new episode (or time went back): nothing to carry
             self._started, self._measured = frame.stamp, False
-        else:
+        elif measured is not None:  # the base's own measure since the last frame
+            turned, moved = turned_moved(measured)
+        else:  # what was commanded since
             dt = min(frame.stamp - self._last[1], 1.0)
             turned, moved = self._w * dt, self._v * dt
         self._last = (frame.episode_id, frame.stamp)
@@ -181,6 +193,7 @@ class EstimatedPerceptionLogic(MapLogic):
             "fixes_held": self._held_stats(),
             "stage_ms": {k: round(v, 1) for k, v in self.stage_ms.items()},
             "odometry": self._odometry_stats(),
+            "motion_from": dict(self.motion.counts),
         }
 
     def _odometry_stats(self) -> dict:

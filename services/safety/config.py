@@ -39,6 +39,9 @@ class SafetyConfig(ServiceConfig):
     # where the memory's poses come from: the frame's pose (the simulator's truth) or
     # odometry integrated from the commands sent (estimated perception: frames carry no pose)
     pose_source: Literal["frame", "odometry"] = "frame"
+    # odometry: the base's own measure of its motion (base/odom) wherever it comes with the
+    # frames, the commands elsewhere; false: always the commands
+    base_odometry: bool = True
     # refinement
     refine: bool = True  # False: execute the raw waypoint (the paper's no-BEV ablation)
     # without refinement the grid still stops teleoperation short of obstacles and is

@@ -36,6 +36,8 @@ from services.safety.refine import (
 from shared import keys
 from shared.bev import FREE, Bev, BevBuilder, BevParams, GridSpec
 from shared.messages import CameraFrame, Message, VelocityCommand, Waypoints
+from shared.messages import Odometry as BaseOdometry
+from shared.odometry import FrameMotion
 from shared.service import Logic
 
 Out = list[tuple[str, Message]]
@@ -57,6 +59,7 @@ class SafetyLogic(Logic):
             keys.FRAME: (CameraFrame, "latest"),
             keys.WAYPOINTS: (Waypoints, "latest"),
             keys.TELEOP: (VelocityCommand, "latest"),
+            keys.ODOM: (BaseOdometry, "fifo"),  # the base's own odometry, where it has one
         }
         self.tick_hz = cfg.tick_hz
         spec = GridSpec(cfg.cell, cfg.forward, cfg.behind, cfg.lateral)
@@ -90,6 +93,7 @@ class SafetyLogic(Logic):
         self._pose: tuple[float, float, float] | None = None  # the latest frame's
         self._pose_stamp = 0.0
         self.odometry = Odometry() if cfg.pose_source == "odometry" else None
+        self.motion = FrameMotion(cfg.base_odometry)  # the base's own measure, where it has one
         self.bev: Bev | None = None
         self._frame_at: float | None = None
         self._waypoints: Waypoints | None = None
@@ -122,8 +126,12 @@ class SafetyLogic(Logic):
                 )
                 self.odometry = Odometry()
             pose = msg.pose
-            if self.odometry is not None:  # what was commanded since the last frame
-                pose = self.odometry.advance(msg.stamp, *self._previous)
+            if self.odometry is not None:  # what the base measured or was commanded since
+                measured = self.motion.between(msg.stamp, msg.episode_id)
+                if measured is not None:
+                    pose = self.odometry.follow(msg.stamp, measured)
+                else:
+                    pose = self.odometry.advance(msg.stamp, *self._previous)
             if self.cfg.build_bev:
                 self._grid(msg, pose)
             self._frame_at = now
@@ -134,6 +142,10 @@ class SafetyLogic(Logic):
             if self._pending is not None and self._pending.seq <= msg.seq:
                 self._pending = None
                 return [(keys.CMD, self._command(now))]
+            return []
+        if key == keys.ODOM:
+            assert isinstance(msg, BaseOdometry)
+            self.motion.odometry(msg)
             return []
         if key == keys.TELEOP:
             assert isinstance(msg, VelocityCommand)
@@ -200,6 +212,7 @@ class SafetyLogic(Logic):
             "floor_points": len(self.floor) if self.floor is not None else 0,
             "hold": self.hold,
             "waited_for_frame": self.waited_for_frame,
+            "motion_from": dict(self.motion.counts),
         }
 
     # --- decisions ----------------------------------------------------------------------

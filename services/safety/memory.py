@@ -10,6 +10,7 @@ from collections import deque
 import numpy as np
 
 from shared.geometry import points_robot_to_world, points_world_to_robot
+from shared.odometry import arc, compose
 
 
 class _WorldFrames:
@@ -105,26 +106,31 @@ class FloorMemory(_WorldFrames):
 
 
 class Odometry:
-    """The robot's pose in an odometry frame, integrated from the (v, w) commanded between
-    frame stamps (the unicycle's exact arc). A stamp earlier than the last one (a reset)
-    starts a new frame at the origin. Only its drift over the memory's horizon matters."""
+    """The robot's pose in an odometry frame, from frame stamp to frame stamp: the (v, w)
+    commanded between them (the unicycle's exact arc), or the motion the base measured
+    (`follow`). A stamp earlier than the last one (a reset) starts a new frame at the origin.
+    Only its drift over the memory's horizon matters."""
 
     def __init__(self) -> None:
         self.pose = (0.0, 0.0, 0.0)
         self._stamp: float | None = None
 
-    def advance(self, stamp: float, v: float, w: float) -> tuple[float, float, float]:
+    def _restart(self, stamp: float) -> bool:
         if self._stamp is None or stamp < self._stamp:
             self.pose, self._stamp = (0.0, 0.0, 0.0), stamp
-            return self.pose
-        dt = stamp - self._stamp
-        x, y, th = self.pose
-        if abs(w) < 1e-9:
-            x, y = x + v * dt * np.cos(th), y + v * dt * np.sin(th)
-        else:
-            th2 = th + w * dt
-            x += v / w * (np.sin(th2) - np.sin(th))
-            y -= v / w * (np.cos(th2) - np.cos(th))
-            th = th2
-        self.pose, self._stamp = (float(x), float(y), float(th)), stamp
+            return True
+        return False
+
+    def advance(self, stamp: float, v: float, w: float) -> tuple[float, float, float]:
+        if not self._restart(stamp):
+            self.pose, self._stamp = arc(self.pose, v, w, stamp - self._stamp), stamp
+        return self.pose
+
+    def follow(
+        self, stamp: float, motion: tuple[float, float, float]
+    ) -> tuple[float, float, float]:
+        """The pose moved by `motion` (forward, left, turn in the robot frame): the base's own
+        measure since the last stamp."""
+        if not self._restart(stamp):
+            self.pose, self._stamp = compose(self.pose, motion), stamp
         return self.pose

@@ -31,6 +31,9 @@ class SimServiceConfig(ServiceConfig):
     # how far the base strays from its commands (relative sigma, services/sim/base_error.py):
     # 0 drives them exactly; e.g. 0.05 tests what integrates the commands against drift
     base_error: float = Field(0.0, ge=0.0, le=MAX_SIGMA)
+    # publish the base's measured motion on base/odom (services/sim/odometry.py), with this
+    # relative error; None (the default): the base has no odometry, as before
+    odometry: float | None = Field(None, ge=0.0, le=MAX_SIGMA)
     send_rgb: bool = True
     # false: the camera frame carries RGB + depth only, as a real robot's camera; the true
     # pose and instance ids stay on sim/truth, for evaluation (estimated perception)

@@ -16,11 +16,20 @@ from services.sim.base_error import BaseError
 from services.sim.config import SimServiceConfig
 from services.sim.episodes import Episode, make_episodes, opposite_episode
 from services.sim.geodesic import Geodesic
+from services.sim.odometry import WheelOdometry
 from services.sim.scene import generate_scene
 from services.sim.sim_config import SimConfig
 from services.sim.world import Observation, Simulator
 from shared import clock, keys
-from shared.messages import CameraFrame, Message, SimReset, SimTruth, VelocityCommand
+from shared.messages import (
+    CameraFrame,
+    Message,
+    Odometry,
+    SimReset,
+    SimTruth,
+    VelocityCommand,
+)
+from shared.odometry import relative
 from shared.service import Logic, Reject
 from shared.traversal import Traversal, load_traversal
 
@@ -29,7 +38,7 @@ Out = list[tuple[str, Message]]
 
 class SimLogic(Logic):
     inputs = {keys.CMD: (VelocityCommand, "fifo"), keys.SIM_RESET: (SimReset, "fifo")}
-    outputs = {keys.FRAME: CameraFrame, keys.SIM_TRUTH: SimTruth}
+    outputs = {keys.FRAME: CameraFrame, keys.SIM_TRUTH: SimTruth, keys.ODOM: Odometry}
 
     def __init__(
         self, cfg: SimServiceConfig, world: tuple[Simulator, Geodesic] | None = None
@@ -60,6 +69,7 @@ class SimLogic(Logic):
         self._cmd = (0.0, 0.0)
         self._cmd_time = -np.inf
         self._applied = (0.0, 0.0)  # (v, w) the base drove in the last step
+        self.wheels: WheelOdometry | None = None  # its encoders (cfg.odometry), per episode
         self._last_frame: CameraFrame | None = None
         self._last_pub = -np.inf
         self.latency_ms: deque[float] = deque(maxlen=1024)  # camera stamp -> command received
@@ -94,6 +104,8 @@ class SimLogic(Logic):
         self._cmd, self._cmd_time = (0.0, 0.0), -np.inf
         self._applied = (0.0, 0.0)
         self.base = BaseError(self.cfg.base_error, episode.episode_id)
+        sigma = self.cfg.odometry
+        self.wheels = None if sigma is None else WheelOdometry(sigma, episode.episode_id)
 
     def observe(self, now: float) -> Out:
         """Render the current state: the frame and the truth (success, done) of this step."""
@@ -134,11 +146,19 @@ class SimLogic(Logic):
             w=self._applied[1],
         )
         self._last_frame, self._last_pub = frame, now
-        return [(keys.FRAME, frame), (keys.SIM_TRUTH, truth)]
+        out: Out = [(keys.FRAME, frame), (keys.SIM_TRUTH, truth)]
+        if self.wheels is not None:  # first: what reads both has the frame's odometry with it
+            wh = self.wheels
+            odom = Odometry(**header, pose=wh.pose, v=wh.v, w=wh.w, episode_id=frame.episode_id)
+            out.insert(0, (keys.ODOM, odom))
+        return out
 
     def _advance(self, v: float, w: float, dt: float) -> None:
         v, w = self.base.apply(v, w)
+        before = None if self.wheels is None else tuple(float(p) for p in self.sim.pose)
         res = self.sim.step(v, w, dt)
+        if self.wheels is not None:
+            self.wheels.advance(relative(before, tuple(float(p) for p in res.pose)), dt)
         self._applied = (v, w)
         self.step += 1
         self.seq += 1

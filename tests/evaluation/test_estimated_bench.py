@@ -177,7 +177,9 @@ def test_tracked_vlad_rows_made_without_the_fix_gate_are_not_resumed_with_it(tmp
     est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
     assert BenchOptions(**est).gating
     assert done_keys(results, BenchOptions(**est, gate=False)) == {"k"}
-    with pytest.raises(SystemExit, match="gate False\\); this run .* gate True\\)"):
+    with pytest.raises(
+        SystemExit, match="gate False, odometry None\\); this run .* gate True, odometry None\\)"
+    ):
         done_keys(results, BenchOptions(**est))
     assert not BenchOptions(**est, track="off").gating
     assert not BenchOptions(**{**est, "place": "gt"}).gating
@@ -185,6 +187,34 @@ def test_tracked_vlad_rows_made_without_the_fix_gate_are_not_resumed_with_it(tmp
     assert _regime(BenchOptions(**est), method)["gate"] is True
     assert "gate" not in _regime(BenchOptions(**est, gate=False), method)
     assert "gate" not in _regime(BenchOptions(**{**est, "place": "gt"}), method)
+
+
+def test_rows_with_the_bases_odometry_say_so_and_its_measure_carries_the_pose(
+    worker, tmp_path, monkeypatch
+):
+    """A base 30 % off its commands that measures its motion exactly (--odometry 0): what
+    perception carries follows the truth more closely than the commands integrated, the rows
+    name the odometry, and a file of one is never resumed by the other."""
+    monkeypatch.setattr("evaluation.bench._W", worker)
+    job = Job("main", "intentreact", SEED, "imitate")
+    est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "max_steps": 40}
+    yaw_p90 = {}
+    for odometry in (None, 0.0):
+        opts = BenchOptions(**est, base_error=0.3, odometry=odometry)
+        row, res = traced_job(job, opts, record=True)
+        assert "error" not in row, row
+        assert row.get("odometry") == odometry
+        errors = pose_errors(
+            [s.pose for s in res.trajectory], [s.estimated_pose for s in res.trajectory]
+        )
+        yaw_p90[odometry] = float(np.percentile(errors["yaw_deg"], 90))
+    assert yaw_p90[0.0] < yaw_p90[None], yaw_p90
+    results = tmp_path / "results.jsonl"
+    results.write_text(json.dumps(row) + "\n")
+    with pytest.raises(SystemExit, match="odometry 0.0\\); this run .* odometry None\\)"):
+        done_keys(results, BenchOptions(**est, base_error=0.3))
+    with pytest.raises(ValueError, match="odometry=0.9"):
+        BenchOptions(**est, odometry=0.9)
 
 
 def test_estimated_perception_is_refused_where_it_cannot_run(tmp_path):

@@ -14,6 +14,7 @@ from services.safety.logic import SafetyLogic
 from services.safety.memory import ObstacleMemory, Odometry
 from shared import keys
 from shared.messages import CameraFrame, Waypoints
+from shared.messages import Odometry as BaseOdometry
 
 
 def test_straight_arc_and_reset():
@@ -101,3 +102,19 @@ def test_frames_without_a_pose_switch_the_memory_to_odometry(caplog):
     assert cmds == _commands("odometry")[0]
     said = [r for r in caplog.records if "obstacle memory follows odometry" in r.getMessage()]
     assert len(said) == 1
+
+
+def test_the_bases_own_odometry_moves_the_memory_where_it_comes():
+    """A base that publishes its odometry (base/odom): the memory follows the motion it
+    measured, not the commands (none were sent here); switched off, the commands again."""
+    odom = [(0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (0.5, 0.0, math.pi / 2)]
+    poses = {}
+    for use in (True, False):
+        logic = SafetyLogic(SafetyConfig(max_age_s=0, base_odometry=use))
+        for seq, pose in enumerate(odom, start=1):
+            logic.handle(keys.ODOM, BaseOdometry(seq=seq, stamp=seq * 0.1, pose=pose), seq * 0.1)
+            logic.handle(keys.FRAME, _frame(seq, None), seq * 0.1)
+        poses[use] = logic.odometry.pose
+        assert logic.stats_extra()["motion_from"] == ({"odometry": 2} if use else {"commands": 3})
+    assert poses[True] == pytest.approx((0.5, 0.0, math.pi / 2))
+    assert poses[False] == (0.0, 0.0, 0.0)

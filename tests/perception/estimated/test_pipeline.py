@@ -31,7 +31,8 @@ from services.sim.world import Simulator
 from shared import keys
 from shared.geometry import wrap_angle
 from shared.mapfile import save_map
-from shared.messages import CameraFrame, Goal, PerceptionObjects, VelocityCommand
+from shared.messages import CameraFrame, Goal, Odometry, PerceptionObjects, VelocityCommand
+from shared.odometry import arc, compose
 from shared.service import Reject
 from shared.topomap import MapError
 
@@ -240,6 +241,41 @@ def test_the_logic_turns_the_yaw_by_the_commanded_rate_within_an_episode(world):
     black.episode_id = "another"
     logic.handle(keys.FRAME, black, 0.6)
     assert logic.stats_extra()["yaw_from"].get("fallback", 0) == 1  # nothing carried over
+
+
+def test_the_logic_carries_the_pose_by_the_bases_odometry_where_it_comes(world):
+    """A base that publishes its odometry (base/odom): the yaw and position between fixes
+    follow what it measured (0.3 rad and 0.25 m here), not the commands (0.5 rad/s and
+    0.4 m/s for 0.5 s); with IR_PERCEPTION_BASE_ODOMETRY=false, the commands again."""
+    measured = arc((0.0, 0.0, 0.0), 0.5, 0.6, 0.5)
+    moved = {}
+    for use in (True, False):
+        cfg = PerceptionConfig(
+            mode="estimated", map_path=str(world["path"]), max_age_s=0, base_odometry=use
+        )
+        logic = EstimatedPerceptionLogic(cfg)
+        for _pose, obs in world["frames"]:
+            logic.pipeline.reset()
+            logic._last = None
+            logic.handle(keys.ODOM, Odometry(stamp=0.0, pose=(1.0, 2.0, 0.0)), 0.0)
+            ((_, first),) = logic.handle(keys.FRAME, _no_truth_frame(obs, 0), 0.0)
+            if (
+                logic.stats_extra()["yaw_from"].get("fallback", 0) == 0
+                and first.localized_image >= 0
+            ):
+                break
+            logic.pipeline.counts.clear()
+        logic.handle(keys.CMD, VelocityCommand(v=0.4, w=0.5), 0.0)
+        logic.handle(keys.ODOM, Odometry(stamp=0.5, pose=compose((1.0, 2.0, 0.0), measured)), 0.0)
+        black = CameraFrame(
+            seq=2, stamp=0.5, rgb=np.zeros_like(obs.rgb), depth=obs.depth, intrinsics=obs.intrinsics
+        )
+        ((_, nxt),) = logic.handle(keys.FRAME, black, 0.5)
+        turned = wrap_angle(nxt.pose[2] - first.pose[2])
+        moved[use] = (turned, math.hypot(nxt.pose[0] - first.pose[0], nxt.pose[1] - first.pose[1]))
+        assert logic.stats_extra()["motion_from"] == ({"odometry": 1} if use else {"commands": 2})
+    assert moved[True] == pytest.approx((0.3, math.hypot(*measured[:2])))
+    assert moved[False] == pytest.approx((0.25, 0.2))
 
 
 def test_the_logic_reports_what_the_calibration_measured_of_the_base(world):
