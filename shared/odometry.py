@@ -72,7 +72,8 @@ class FrameMotion:
         self.use = use
         self.max_age_s = max_age_s
         self.recent: deque[Odometry] = deque(maxlen=keep)
-        self._previous: tuple[str, float, Pose] | None = None  # (episode, stamp, odom pose)
+        # the previous frame: (episode, stamp, the odometry pose it took or None)
+        self._previous: tuple[str, float, Pose | None] | None = None
         self.counts: Counter[str] = Counter()
 
     def odometry(self, msg: Odometry) -> None:
@@ -90,11 +91,15 @@ class FrameMotion:
 
     def between(self, stamp: float, episode: str = "") -> Pose | None:
         pose = self._pose_at(stamp, episode)
-        prev, self._previous = self._previous, None if pose is None else (episode, stamp, pose)
-        if pose is None:
+        prev, self._previous = self._previous, (episode, stamp, pose)
+        if prev is None or prev[0] != episode or stamp < prev[1]:
+            return None  # the first frame of a run: nothing to difference yet
+        # the previous frame's pose as used then; where it had none (its odometry came after
+        # it: the first frame of an episode, or messages overtaking one another on the way),
+        # the one nearest its stamp now, for the commands carried it up to there
+        start = prev[2] if prev[2] is not None else self._pose_at(prev[1], episode)
+        if pose is None or start is None:
             self.counts["commands"] += 1
             return None
-        if prev is None or prev[0] != episode or stamp < prev[1]:
-            return None  # the first pose of a run: nothing to difference yet
         self.counts["odometry"] += 1
-        return relative(prev[2], pose)
+        return relative(start, pose)

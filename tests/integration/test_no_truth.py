@@ -36,8 +36,9 @@ from shared.messages import CameraFrame, PerceptionObjects, ServiceStats, SimRes
 SEED, TASK, MAX_STEPS = 900, "imitate", 300
 
 
-@pytest.mark.timeout(400)
-def test_estimated_perception_drives_without_truth(tmp_path):
+def _world(tmp_path):
+    """The scene's simulator and geodesic expert, the stack's options (estimated perception,
+    VLAD-PR), the episode and its estimated map with the goal object; close the simulator."""
     scene = generate_scene(SEED, 2)
     sim, geo = Simulator(scene), Geodesic(scene)
     opts = StackOptions(
@@ -46,12 +47,27 @@ def test_estimated_perception_drives_without_truth(tmp_path):
         perception="estimated",
         place="vlad",
     )
+    ep = make_episodes(SEED, TASK, 1, geodesic=geo)[0]
+    seg = Segmenter(PerceptionConfig().segmenter)
+    map_path, goal = estimated_map_for(ep, sim, tmp_path / "maps", seg)
+    return sim, geo, opts, ep, map_path, goal
+
+
+def _collect_stats(stack: StackSession, stats: dict[str, ServiceStats]) -> None:
+    """Keep each service's latest stats in `stats` while the session runs."""
+
+    def on_stats(_k: str, payload: bytes) -> None:
+        s = codec.decode(payload, ServiceStats)
+        stats[s.service] = s
+
+    stack.subscribe(keys.STATS_ALL, on_stats)
+
+
+@pytest.mark.timeout(400)
+def test_estimated_perception_drives_without_truth(tmp_path):
     method = methods.get("intentreact")
+    sim, geo, opts, ep, map_path, goal = _world(tmp_path)
     try:
-        ep = make_episodes(SEED, TASK, 1, geodesic=geo)[0]
-        map_path, goal = estimated_map_for(
-            ep, sim, tmp_path / "maps", Segmenter(PerceptionConfig().segmenter)
-        )
         assert goal > 0
         # the same episode in-process: the distributed stack must retrace it step for step
         inproc = run_episode(
@@ -79,15 +95,11 @@ def test_estimated_perception_drives_without_truth(tmp_path):
     def on_objects(_k: str, payload: bytes) -> None:
         objects.append(codec.decode(payload, PerceptionObjects))
 
-    def on_stats(_k: str, payload: bytes) -> None:
-        s = codec.decode(payload, ServiceStats)
-        stats[s.service] = s
-
     log = tmp_path / "services.log"
     with StackSession(cfgs, log, startup_timeout_s=120) as stack:
         stack.subscribe(keys.FRAME, on_frame)
         stack.subscribe(keys.OBJECTS, on_objects)
-        stack.subscribe(keys.STATS_ALL, on_stats)
+        _collect_stats(stack, stats)
         stack.reset(SimReset(scene_seed=SEED, task=TASK, episode_index=0))
         ended = stack.wait_done(300)
         done = stack.last_truth()
@@ -111,3 +123,32 @@ def test_estimated_perception_drives_without_truth(tmp_path):
     assert done.success and inproc.success, (ended, done, inproc.steps)
     poses = np.array([truths[k].pose for k in sorted(truths)][:-1])
     np.testing.assert_array_equal(poses, np.array([r.pose for r in inproc.trajectory]))
+
+
+@pytest.mark.timeout(400)
+def test_the_bases_odometry_crosses_the_router_and_carries_the_pose(tmp_path):
+    """A simulated base 15 % off its commands that publishes its odometry (2 % off) on
+    base/odom: through a real router, perception and safety carry their poses by it (their
+    stats say so) and the robot drives. Between processes a frame can overtake its own
+    odometry pose (then it takes the one before, and the next frame catches up), so unlike the
+    test above the distributed run is not held to retrace the in-process one step for step."""
+    steps, base_error, odometry = 40, 0.15, 0.02
+    method = methods.get("intentreact")
+    sim, _geo, opts, _ep, map_path, goal = _world(tmp_path)
+    sim.close()
+    job = Job("main", method.name, SEED, TASK)
+    cfgs = episode_configs(job, map_path, goal, opts, steps, 2, base_error, odometry)
+    stats: dict[str, ServiceStats] = {}
+    log = tmp_path / "services.log"
+    with StackSession(cfgs, log, startup_timeout_s=120) as session:
+        _collect_stats(session, stats)
+        session.reset(SimReset(scene_seed=SEED, task=TASK, episode_index=0))
+        assert session.wait_done(300), log.read_text()[-3000:]
+        done = session.last_truth()
+        time.sleep(2.5)  # two stats periods: the counters settle
+    for name in ("perception", "safety"):
+        assert stats[name].rejected == {}, (name, stats[name].rejected)
+        # steps + 1 frames (the last one, done, too), all but the first moved by a motion
+        moved = stats[name].extra["motion_from"]
+        assert sum(moved.values()) == steps and moved.get("odometry", 0) >= 0.9 * steps, moved
+    assert done.travelled > 1.0, done

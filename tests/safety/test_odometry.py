@@ -115,6 +115,6 @@ def test_the_bases_own_odometry_moves_the_memory_where_it_comes():
             logic.handle(keys.ODOM, BaseOdometry(seq=seq, stamp=seq * 0.1, pose=pose), seq * 0.1)
             logic.handle(keys.FRAME, _frame(seq, None), seq * 0.1)
         poses[use] = logic.odometry.pose
-        assert logic.stats_extra()["motion_from"] == ({"odometry": 2} if use else {"commands": 3})
+        assert logic.stats_extra()["motion_from"] == ({"odometry": 2} if use else {"commands": 2})
     assert poses[True] == pytest.approx((0.5, 0.0, math.pi / 2))
     assert poses[False] == (0.0, 0.0, 0.0)

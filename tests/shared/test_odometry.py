@@ -54,6 +54,28 @@ def test_frames_take_the_nearest_fresh_pose_of_their_episode():
     assert m.counts == {"odometry": 2}
 
 
+def test_odometry_that_arrives_after_its_frame_loses_nothing():
+    """Messages can overtake one another between processes: a frame handled before its own
+    odometry pose takes the nearest one there, and the next frame differences from that
+    same pose, so the motions still add up to the whole."""
+    m = FrameMotion()
+    truth = [(0.1 * i, 0.02 * i * i, 0.1 * i) for i in range(6)]
+    moved = []
+    for i, pose in enumerate(truth):
+        if i != 3:  # frame 3's odometry comes after frame 3
+            m.odometry(_odom(0.1 * i, pose))
+        d = m.between(0.1 * i, "e")
+        if i == 3:
+            m.odometry(_odom(0.3, pose))
+        if d is not None:
+            moved.append(d)
+    total = (0.0, 0.0, 0.0)
+    for d in moved:
+        total = compose(total, d)
+    assert len(moved) == 5
+    assert total == pytest.approx(relative(truth[0], truth[-1]), abs=1e-12)
+
+
 def test_without_a_fresh_pose_of_its_own_episode_the_commands_stand():
     m = FrameMotion()
     m.odometry(_odom(0.0, (0.0, 0.0, 0.0)))
@@ -64,17 +86,16 @@ def test_without_a_fresh_pose_of_its_own_episode_the_commands_stand():
     # the simulator reset the episode (lock-step stamps start again at 0): the last
     # episode's poses at the same stamps are not this one's
     assert m.between(0.0, "f") is None
-    m.odometry(_odom(0.0, (5.0, 5.0, 0.0), episode="f"))
-    m.odometry(_odom(0.1, (5.0, 5.0, 1.0), episode="g"))
-    assert m.between(0.1, "f") is None  # f's pose at 0.0 starts it; g's is not f's
+    m.odometry(_odom(0.0, (5.0, 5.0, 0.0), episode="f"))  # frame 0's, arriving after it
+    m.odometry(_odom(0.1, (5.0, 5.0, 1.0), episode="g"))  # another episode's: never f's
     m.odometry(_odom(0.1, (5.1, 5.0, 0.0), episode="f"))
-    assert m.between(0.1, "f") == pytest.approx((0.1, 0.0, 0.0))
+    assert m.between(0.1, "f") == pytest.approx((0.1, 0.0, 0.0))  # from frame 0's late pose
     assert m.counts == {"commands": 2, "odometry": 1}
     off = FrameMotion(use=False)  # IR_*_BASE_ODOMETRY=false: always the commands
     off.odometry(_odom(0.0, (0.0, 0.0, 0.0)))
     off.between(0.0)
     off.odometry(_odom(0.1, (0.1, 0.0, 0.0)))
-    assert off.between(0.1) is None and off.counts == {"commands": 2}
+    assert off.between(0.1) is None and off.counts == {"commands": 1}
 
 
 def test_an_odometry_message_that_is_not_finite_is_refused():

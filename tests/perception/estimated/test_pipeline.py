@@ -273,7 +273,7 @@ def test_the_logic_carries_the_pose_by_the_bases_odometry_where_it_comes(world):
         ((_, nxt),) = logic.handle(keys.FRAME, black, 0.5)
         turned = wrap_angle(nxt.pose[2] - first.pose[2])
         moved[use] = (turned, math.hypot(nxt.pose[0] - first.pose[0], nxt.pose[1] - first.pose[1]))
-        assert logic.stats_extra()["motion_from"] == ({"odometry": 1} if use else {"commands": 2})
+        assert logic.stats_extra()["motion_from"] == ({"odometry": 1} if use else {"commands": 1})
     assert moved[True] == pytest.approx((0.3, math.hypot(*measured[:2])))
     assert moved[False] == pytest.approx((0.25, 0.2))
 
