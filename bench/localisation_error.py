@@ -34,6 +34,7 @@ sys.path.insert(0, str(REPO))
 from evaluation import bench  # noqa: E402
 from evaluation.experiments import Job  # noqa: E402
 from services.perception.config import TRACKS  # noqa: E402
+from services.sim.base_error import MAX_SIGMA  # noqa: E402
 from services.sim.episodes import TASKS  # noqa: E402
 from shared.conventions import parse_seeds  # noqa: E402
 from shared.geometry import wrap_angle  # noqa: E402
@@ -118,6 +119,9 @@ def main() -> None:
         ]
     except ValueError:
         ap.error(f"--odometry {a.odometry!r}: comma-separated relative errors or none")
+    for o in odometries:
+        if o is not None and not 0.0 <= o <= MAX_SIGMA:
+            ap.error(f"--odometry {o!r}: a relative error in [0, {MAX_SIGMA}] (or none)")
     tasks = [t.strip() for t in a.tasks.split(",") if t.strip()]
     settings = [s.strip() for s in a.settings.split(",") if s.strip()]
     for t in tasks:

@@ -2,10 +2,10 @@
 Pure (no Zenoh); the same messages as GT perception, so nothing downstream changes.
 
 Inputs: camera/frame (latest), goal (fifo; a Goal with `map_path` switches the map),
-planner/guidance (latest: its subgoal calibrates the yaw fallback), safety/cmd (latest) and
-base/odom (fifo: the base's measured motion, preferred to the commands where it comes) and, for GT-PR only,
-sim/truth (latest: the true position to localise by). Without a usable map it publishes the
-objects with no matches and localized_image -1, as GT perception does."""
+planner/guidance (latest: its subgoal calibrates the yaw fallback), safety/cmd (latest),
+base/odom (fifo: the base's measured motion, preferred to the commands where it comes) and,
+for GT-PR only, sim/truth (latest: the true position to localise by). Without a usable map it
+publishes the objects with no matches and localized_image -1, as GT perception does."""
 
 from __future__ import annotations
 

@@ -40,6 +40,11 @@ def test_only_the_roles_of_a_privileged_key_escape_its_deny_rule():
         refused = _policy_subjects(acl, k)
         assert "user:operator" not in refused and "user:alice" not in refused, k
         assert {"user:safety", "user:controller", "user:planner"} <= refused, k
+    # the odometry perception and safety carry their poses by: the simulator or a base driver
+    base = security.acl_config([*users, "base"], operators=["operator", "alice"])
+    refused_odom = _policy_subjects(base, "base/odom")
+    assert not {"user:sim", "user:base"} & refused_odom
+    assert {"user:controller", "user:operator", "user:alice"} <= refused_odom
     # an empty subject would match every identity: none may be emitted
     assert all(s.get("usernames") or s.get("cert_common_names") for s in acl["subjects"])
 
