@@ -34,7 +34,6 @@ sys.path.insert(0, str(REPO))
 from evaluation import bench  # noqa: E402
 from evaluation.experiments import Job  # noqa: E402
 from services.perception.config import TRACKS  # noqa: E402
-from services.sim.base_error import MAX_SIGMA  # noqa: E402
 from services.sim.episodes import TASKS  # noqa: E402
 from shared.conventions import parse_seeds  # noqa: E402
 from shared.geometry import wrap_angle  # noqa: E402
@@ -119,9 +118,6 @@ def main() -> None:
         ]
     except ValueError:
         ap.error(f"--odometry {a.odometry!r}: comma-separated relative errors or none")
-    for o in odometries:
-        if o is not None and not 0.0 <= o <= MAX_SIGMA:
-            ap.error(f"--odometry {o!r}: a relative error in [0, {MAX_SIGMA}] (or none)")
     tasks = [t.strip() for t in a.tasks.split(",") if t.strip()]
     settings = [s.strip() for s in a.settings.split(",") if s.strip()]
     for t in tasks:
@@ -137,17 +133,20 @@ def main() -> None:
     a.out.mkdir(parents=True, exist_ok=True)
     work = []
     for setting, gate, odometry in runs:
-        opts = bench.BenchOptions(
-            out_dir=a.out,
-            scene_version=2,
-            perception="estimated",
-            place=a.place,
-            track=setting,
-            gate=gate,
-            workers=1,
-            base_error=a.base_error,
-            odometry=odometry,
-        )
+        try:  # the benchmark's own checks name a bad base error or odometry
+            opts = bench.BenchOptions(
+                out_dir=a.out,
+                scene_version=2,
+                perception="estimated",
+                place=a.place,
+                track=setting,
+                gate=gate,
+                workers=1,
+                base_error=a.base_error,
+                odometry=odometry,
+            )
+        except ValueError as e:
+            ap.error(str(e))
         for seed in parse_seeds(a.seeds):
             work += [(Job("main", "intentreact", seed, t), opts) for t in tasks]
     results = bench.map_traced(_one, work, a.workers, a.out / "errors.jsonl", "episodes")

@@ -16,6 +16,7 @@ from collections import Counter, deque
 
 import numpy as np
 
+from shared.geometry import wrap_angle
 from shared.messages import Odometry, Pose
 
 MAX_AGE_S = 0.25  # an odometry pose this far from a frame's stamp is not that frame's
@@ -38,8 +39,7 @@ def relative(a: Pose, b: Pose) -> Pose:
     """`b` in the frame of `a`: (forward, left, turn) from a to b."""
     dx, dy = b[0] - a[0], b[1] - a[1]
     c, s = math.cos(a[2]), math.sin(a[2])
-    turn = math.atan2(math.sin(b[2] - a[2]), math.cos(b[2] - a[2]))
-    return c * dx + s * dy, -s * dx + c * dy, turn
+    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(b[2] - a[2])
 
 
 def compose(a: Pose, d: Pose) -> Pose:

@@ -22,21 +22,27 @@ import numpy as np
 MAX_SIGMA = 0.5  # the largest relative error the simulator accepts
 
 
+def episode_draws(
+    name: str, sigma: float, episode_id: str, n: int
+) -> tuple[np.random.Generator, list[float]]:
+    """For a relative error `name` of one episode: its generator (seeded by the name and the
+    episode id, so the same on every run) and its n per-episode draws N(0, sigma), zeros at
+    sigma 0. Refuses a sigma outside [0, MAX_SIGMA], naming it."""
+    if not 0.0 <= sigma <= MAX_SIGMA:
+        raise ValueError(f"{name} sigma={sigma!r} must be in [0, {MAX_SIGMA}] (relative)")
+    rng = np.random.default_rng(zlib.crc32(f"{name.replace(' ', '-')}/{episode_id}".encode()))
+    draws = [float(x) for x in rng.normal(0.0, sigma, n)] if sigma > 0 else [0.0] * n
+    return rng, draws
+
+
 class BaseError:
     """One episode's draw of the base's error; `apply` is the motion the base makes."""
 
     def __init__(self, sigma: float, episode_id: str = "") -> None:
-        if not 0.0 <= sigma <= MAX_SIGMA:
-            raise ValueError(f"base error sigma={sigma!r} must be in [0, {MAX_SIGMA}] (relative)")
+        self._rng, (self.scale_v, self.scale_w, self.curvature) = episode_draws(
+            "base error", sigma, episode_id, 3
+        )
         self.sigma = float(sigma)
-        seed = zlib.crc32(f"base-error/{episode_id}".encode())
-        self._rng = np.random.default_rng(seed)
-        if self.sigma > 0:
-            self.scale_v, self.scale_w, self.curvature = (
-                float(x) for x in self._rng.normal(0.0, self.sigma, 3)
-            )
-        else:
-            self.scale_v = self.scale_w = self.curvature = 0.0
 
     def apply(self, v: float, w: float) -> tuple[float, float]:
         """The (v, w) the base drives when commanded (v, w); factors are kept within [0, 2]

@@ -14,24 +14,17 @@ id, so a benchmark row is the same on every run; sigma = 0 measures the motion e
 
 from __future__ import annotations
 
-import zlib
-
-import numpy as np
-
-from services.sim.base_error import MAX_SIGMA
+from services.sim.base_error import episode_draws
 from shared.messages import Pose
 from shared.odometry import compose
 
 
 class WheelOdometry:
     def __init__(self, sigma: float, episode_id: str = "") -> None:
-        if not 0.0 <= sigma <= MAX_SIGMA:
-            raise ValueError(f"odometry error sigma={sigma!r} must be in [0, {MAX_SIGMA}]")
-        self.sigma = float(sigma)
-        self._rng = np.random.default_rng(zlib.crc32(f"wheel-odometry/{episode_id}".encode()))
-        self.scale_v, self.scale_w = (
-            (float(x) for x in self._rng.normal(0.0, self.sigma, 2)) if sigma > 0 else (0.0, 0.0)
+        self._rng, (self.scale_v, self.scale_w) = episode_draws(
+            "wheel odometry", sigma, episode_id, 2
         )
+        self.sigma = float(sigma)
         self.pose = (0.0, 0.0, 0.0)
         self.v = self.w = 0.0  # the speeds measured over the last step
 
