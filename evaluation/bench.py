@@ -18,7 +18,7 @@ from typing import Any, get_args
 from tqdm import tqdm
 
 from evaluation import methods as method_registry
-from evaluation.experiments import Job, run_key
+from evaluation.experiments import Job, realized, run_key
 from services.perception.config import GATE, REPROJECT, TRACK, TRACKS
 from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, EscapeToward
 from services.sim.base_error import MAX_SIGMA
@@ -67,6 +67,9 @@ class BenchOptions:
     # the error of the odometry the simulated base publishes (relative sigma); None: it
     # publishes none, and what carries a pose integrates the commands (rows lack it)
     odometry: float | None = None
+    # 0: the episodes as drawn; k >= 1: realisation k, every start heading turned by a tiny
+    # angle drawn per episode (`experiments.realized`; rows of 0 lack it)
+    realization: int = 0
 
     def __post_init__(self) -> None:
         if self.path_fallback not in ("off", "stuck", "blocked"):
@@ -103,6 +106,8 @@ class BenchOptions:
             )
         if self.odometry is not None and not 0.0 <= self.odometry <= MAX_SIGMA:
             raise ValueError(f"odometry={self.odometry!r}: a relative sigma in [0, {MAX_SIGMA}]")
+        if not (isinstance(self.realization, int) and self.realization >= 0):
+            raise ValueError(f"realization={self.realization!r}: 0 (the episodes) or a draw k >= 1")
         if self.weights_dir is not None and not Path(self.weights_dir).is_dir():
             raise ValueError(f"weights_dir={str(self.weights_dir)!r}: no such directory")
 
@@ -225,6 +230,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
         }, None
     sim, geo = w.scene(job.scene_seed)
     ep, bias = job.variant(base)
+    ep = realized(ep, opts.realization)
     cache = opts.cache_dir or opts.out_dir / "maps"
     goal = base.goal_object
     if opts.perception == "estimated":
@@ -351,6 +357,8 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out["base_error"] = opts.base_error
     if opts.odometry is not None:
         out["odometry"] = opts.odometry
+    if opts.realization:
+        out["realization"] = opts.realization
     if env := _environment(opts, method):
         out["env"] = env
     return out
@@ -420,6 +428,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 row.get("reproject", False),
                 row.get("gate", False),
                 row.get("odometry"),
+                row.get("realization", 0),
             )
             ours = (
                 opts.scene_version,
@@ -433,6 +442,7 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                 opts.reprojecting,
                 opts.gating,
                 opts.odometry,
+                opts.realization,
             )
             _same_environment(results, row, opts)
             if theirs != ours:
@@ -441,10 +451,11 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
                     f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}, association "
                     f"{theirs[4]}, back views {theirs[5]}, track {theirs[6]}, base error "
                     f"{theirs[7]}, reproject {theirs[8]}, gate {theirs[9]}, odometry "
-                    f"{theirs[10]}); this run is version {ours[0]} / {ours[1]} / {ours[2]} "
-                    f"(place {ours[3]}, association {ours[4]}, back views {ours[5]}, track "
-                    f"{ours[6]}, base error {ours[7]}, reproject {ours[8]}, gate {ours[9]}, "
-                    f"odometry {ours[10]}): use another --out"
+                    f"{theirs[10]}, realization {theirs[11]}); this run is version {ours[0]} "
+                    f"/ {ours[1]} / {ours[2]} (place {ours[3]}, association {ours[4]}, back "
+                    f"views {ours[5]}, track {ours[6]}, base error {ours[7]}, reproject "
+                    f"{ours[8]}, gate {ours[9]}, odometry {ours[10]}, realization {ours[11]}): "
+                    "use another --out"
                 )
             _same_refinement(results, row, opts)
     return keys

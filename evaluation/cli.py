@@ -126,6 +126,14 @@ def bench(
         "error (IR_SIM_ODOMETRY), and estimated perception and the safety layer carry their "
         "poses by it instead of the commands; unset: the base publishes none",
     ),
+    realization: int = typer.Option(
+        0,
+        min=0,
+        help="0: the episodes as drawn; k >= 1: realisation k, each start heading turned by "
+        "at most 0.01 deg (drawn per episode, the same for every method). The closed loop "
+        "is chaotic, so every trajectory is a fresh draw: measure a setting chosen on some "
+        "episodes' rows on another realisation of them",
+    ),
     weights_dir: Path | None = typer.Option(
         None,
         help="read the networks' weights (the same file names) from here instead of the "
@@ -174,6 +182,7 @@ def bench(
             weights_dir=weights_dir,
             base_error=base_error,
             odometry=odometry,
+            realization=realization,
         )
         check_runnable(todo, opts)  # before anything runs
     except ValueError as e:

@@ -78,6 +78,7 @@ SETTINGS = (
     "gate",
     "base_error",
     "odometry",
+    "realization",
     "path_fallback",
     "trapped",
     "escape",

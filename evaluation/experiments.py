@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import zlib
 from dataclasses import dataclass
 
@@ -27,6 +29,8 @@ BESIDE_MAIN = {"contact": CONTACT_METHODS, "bound": BOUND_METHODS}  # on the mai
 # the bench's default episodes per scene and task: the paper's 3 for main and Opposite (108
 # per cell over the 36 evaluation scenes), 1 for the intent-noise sweep and the ablation (36)
 BENCH_EPISODES = "3,noise=1,ablation=1"
+# a realisation's start heading is turned by at most this (degrees): see `realized`
+REALIZATION_DEG = 0.01
 
 
 @dataclass(frozen=True)
@@ -85,6 +89,25 @@ class Job:
         if self.experiment == "opposite":
             ep = opposite_episode(ep, sign * self.heading_offset_deg)
         return ep, bias
+
+
+def realized(ep: Episode, realization: int) -> Episode:
+    """`ep` as realisation `realization` of the benchmark draws it: 0, the episode itself;
+    k >= 1, its start heading turned by an angle uniform in +-`REALIZATION_DEG`, drawn from
+    the episode and k (the same for every method). Physically nothing (a point 2 m ahead
+    moves by 0.35 mm), but the closed loop is chaotic: the turn changes every later frame
+    and command in their last bits, and each trajectory becomes a fresh draw of how the
+    episode can go. A setting chosen because of its rows on some episodes is measured
+    without that choice's luck on another realisation of them."""
+    if realization < 0:
+        raise ValueError(f"realization={realization!r}: 0 (the episodes) or a draw k >= 1")
+    if realization == 0:
+        return ep
+    tag = f"{ep.episode_id}|{ep.heading_offset_deg:g}|realization {realization}"
+    turn = np.random.default_rng(zlib.crc32(tag.encode())).uniform(-1.0, 1.0)
+    pose = np.array(ep.start_pose, dtype=np.float64)
+    pose[2] = math.remainder(pose[2] + math.radians(REALIZATION_DEG * turn), 2 * math.pi)
+    return dataclasses.replace(ep, start_pose=pose)
 
 
 def run_key(key: str) -> str:

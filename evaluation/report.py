@@ -130,9 +130,10 @@ def load_rows(jsonl_path: str | Path) -> list[dict]:
 def _row_key(row: dict) -> tuple:
     """What one episode of one method is: the perception setting is part of it (one file may
     hold the GT-PR and the VLAD-PR runs of the same episodes, on maps with and without back
-    views, tracked or not), and so is a base that strays from its commands or measures them."""
+    views, tracked or not), and so is a base that strays from its commands or measures them,
+    and the realisation that drew the episode's trajectory."""
     key = tuple(row.get(k) for k in ("experiment", "method", "episode_id"))
-    base = (row.get("base_error", 0.0), row.get("odometry"))
+    base = (row.get("base_error", 0.0), row.get("odometry"), row.get("realization", 0))
     setting = (row.get("perception", "gt"), *_setting(row), *base)
     return key + (row.get("heading_offset_deg"), row.get("noise_deg")) + setting
 

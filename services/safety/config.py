@@ -85,7 +85,8 @@ class SafetyConfig(ServiceConfig):
     # rotating on the spot, a request to turn back the other way by more than this keeps the
     # turn under way (no rocking between the open side and the controller's side); smaller
     # reversals are corrected. 90 instead: SR -1.2 [-2.9, +0.4], SPL -1.4 [-2.7, -0.2] paired
-    # over 480 validation episodes (+6.2 / +4.0 on a 48-episode screen of them)
+    # over 480 validation episodes (+6.2 / +4.0 on a 48-episode screen of them); on 720 fresh
+    # validation episodes SR -0.7 [-2.2, +0.8], SPL -0.7 [-2.0, +0.6]
     reverse_deg: float = Field(45.0, ge=0, le=180)
     brake_horizon_s: float = Field(0.5, ge=0)  # the arc driven this long must be free
     # watchdog

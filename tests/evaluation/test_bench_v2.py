@@ -352,3 +352,28 @@ def test_rows_driven_with_a_base_error_say_so_and_are_never_mixed(worker, tmp_pa
         done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2))
     with pytest.raises(ValueError, match="base_error=0.9"):
         BenchOptions(out_dir=tmp_path, base_error=0.9)
+
+
+def test_another_realization_draws_other_trajectories_and_is_never_mixed(
+    worker, tmp_path, monkeypatch
+):
+    """Realisation 1 turns each start heading by at most 0.01 deg: physically nothing, yet
+    the episode's trajectory differs from realisation 0's (the closed loop is chaotic) while
+    each realisation reproduces itself; rows name it and neither file resumes the other."""
+    monkeypatch.setattr("evaluation.bench._W", worker)
+    job = Job("main", "intentreact", SEED, "imitate")
+    base = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=40)
+    drawn = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=40, realization=1)
+    first, again, other = run_job(job, base), run_job(job, drawn), run_job(job, drawn)
+    assert "realization" not in first and again["realization"] == 1
+    assert again["travelled"] != first["travelled"]
+    assert abs(again["travelled"] - first["travelled"]) < 1.0  # the same episode, drawn again
+    assert other == {**again, "wall_s": other["wall_s"]}
+    results = tmp_path / "results.jsonl"
+    results.write_text(json.dumps(again) + "\n")
+    assert done_keys(results, drawn) == {again["key"]}
+    with pytest.raises(SystemExit, match="realization 1\\); this run .* realization 0\\)"):
+        done_keys(results, base)
+    for bad in (-1, 1.5):
+        with pytest.raises(ValueError, match=f"realization={bad}"):
+            BenchOptions(out_dir=tmp_path, realization=bad)

@@ -102,3 +102,24 @@ def test_bench_refuses_a_bad_episode_count_before_running_anything(tmp_path):
     res = CliRunner().invoke(build_app(), [*args, "3,nosie=1"])
     assert res.exit_code == 2 and "unknown experiment 'nosie'" in res.output
     assert not out.exists()
+
+
+def test_a_realization_turns_only_the_start_heading_by_a_tiny_reproducible_angle():
+    from evaluation.experiments import REALIZATION_DEG, realized
+
+    ep = Episode(5, "imitate", 0, np.array([1.0, 2.0, 3.0]), 12, (0, 0), np.zeros((2, 3)), 6.0)
+    assert realized(ep, 0) is ep
+    turns = {}
+    for k in (1, 2, 3):
+        r = realized(ep, k)
+        assert r.start_pose[:2].tolist() == [1.0, 2.0] and r.task == "imitate"
+        assert (r.goal_object, r.shortest_path_length, r.heading_offset_deg) == (12, 6.0, 0.0)
+        turns[k] = math.degrees(math.remainder(r.start_pose[2] - 3.0, 2 * math.pi))
+        assert 0.0 < abs(turns[k]) <= REALIZATION_DEG
+        assert np.array_equal(realized(ep, k).start_pose, r.start_pose)  # reproducible
+    assert len(set(turns.values())) == 3  # each realisation its own draw
+    other = Episode(6, "imitate", 0, np.array([1.0, 2.0, 3.0]), 12, (0, 0), np.zeros((2, 3)), 6.0)
+    assert realized(other, 1).start_pose[2] != realized(ep, 1).start_pose[2]
+    assert ep.start_pose[2] == 3.0  # the episode itself is left as it was
+    with pytest.raises(ValueError, match="realization=-1"):
+        realized(ep, -1)
