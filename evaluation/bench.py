@@ -229,8 +229,9 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
             **_regime(opts, method),
         }, None
     sim, geo = w.scene(job.scene_seed)
+    # the realisation turns the episode before its variant, so what shares a run still does
+    base = realized(base, opts.realization)
     ep, bias = job.variant(base)
-    ep = realized(ep, opts.realization)
     cache = opts.cache_dir or opts.out_dir / "maps"
     goal = base.goal_object
     if opts.perception == "estimated":

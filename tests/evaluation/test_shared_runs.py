@@ -89,3 +89,19 @@ def test_a_resumed_run_answers_new_twins_from_its_rows(worker, tmp_path, monkeyp
     assert [r["key"] for r in rows] == [main.key, opposite.key]
     assert rows[1]["task"] == "opposite" and rows[1]["episode_id"] == f"{SEED}-opposite-0"
     assert _same_run(rows[0], rows[1])
+
+
+def test_another_realization_still_shares_its_imitate_runs(worker, tmp_path, monkeypatch):
+    """Realisation k turns the episode before its variant: Opposite at 0 deg still drives the
+    main experiment's Imitate episode of the same realisation, step for step."""
+    monkeypatch.setattr(bench, "_W", worker)
+    drawn = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=40, realization=1)
+    main = run_job(Job("main", "intentreact", SEED, "imitate"), drawn)
+    opposite = run_job(Job("opposite", "intentreact", SEED, "imitate", heading_offset_deg=0), drawn)
+    assert "error" not in main and main["realization"] == 1
+    assert _same_run(main, opposite)
+    plain = run_job(
+        Job("main", "intentreact", SEED, "imitate"),
+        BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=40),
+    )
+    assert plain["travelled"] != main["travelled"]
