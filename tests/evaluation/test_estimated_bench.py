@@ -178,7 +178,8 @@ def test_tracked_vlad_rows_made_without_the_fix_gate_are_not_resumed_with_it(tmp
     assert BenchOptions(**est).gating
     assert done_keys(results, BenchOptions(**est, gate=False)) == {"k"}
     with pytest.raises(
-        SystemExit, match="gate False, odometry None\\); this run .* gate True, odometry None\\)"
+        SystemExit,
+        match="gate False, odometry None, realization 0\\); this run .* gate True, odometry None, realization 0\\)",
     ):
         done_keys(results, BenchOptions(**est))
     assert not BenchOptions(**est, track="off").gating
@@ -211,7 +212,10 @@ def test_rows_with_the_bases_odometry_say_so_and_its_measure_carries_the_pose(
     assert yaw_p90[0.0] < yaw_p90[None], yaw_p90
     results = tmp_path / "results.jsonl"
     results.write_text(json.dumps(row) + "\n")
-    with pytest.raises(SystemExit, match="odometry 0.0\\); this run .* odometry None\\)"):
+    with pytest.raises(
+        SystemExit,
+        match="odometry 0.0, realization 0\\); this run .* odometry None, realization 0\\)",
+    ):
         done_keys(results, BenchOptions(**est, base_error=0.3))
     with pytest.raises(ValueError, match="odometry=0.9"):
         BenchOptions(**est, odometry=0.9)
