@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 import zlib
 from dataclasses import dataclass
 
 import numpy as np
 
-from services.sim.episodes import Episode, opposite_episode
+from services.sim.episodes import Episode, opposite_episode, turned_start
 
 MAIN_TASKS = ("imitate", "alt_goal", "shortcut", "reverse")
 MAIN_METHODS = ("robohop", "tango", "objectreact", "intentreact")
@@ -105,9 +104,7 @@ def realized(ep: Episode, realization: int) -> Episode:
         return ep
     tag = f"{ep.episode_id}|{ep.heading_offset_deg:g}|realization {realization}"
     turn = np.random.default_rng(zlib.crc32(tag.encode())).uniform(-1.0, 1.0)
-    pose = np.array(ep.start_pose, dtype=np.float64)
-    pose[2] = math.remainder(pose[2] + math.radians(REALIZATION_DEG * turn), 2 * math.pi)
-    return dataclasses.replace(ep, start_pose=pose)
+    return dataclasses.replace(ep, start_pose=turned_start(ep, REALIZATION_DEG * turn))
 
 
 def run_key(key: str) -> str:

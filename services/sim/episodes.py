@@ -249,8 +249,16 @@ def make_episodes(
 def opposite_episode(ep: Episode, heading_offset_deg: float) -> Episode:
     """The paper's Opposite variant: `ep` with its start heading turned by the offset
     (degrees, signed); the route, goal and shortest path stay those of `ep`."""
-    pose = np.array(ep.start_pose, dtype=np.float64)
-    pose[2] = math.remainder(pose[2] + math.radians(heading_offset_deg), 2 * math.pi)
     return dataclasses.replace(
-        ep, task="opposite", start_pose=pose, heading_offset_deg=float(heading_offset_deg)
+        ep,
+        task="opposite",
+        start_pose=turned_start(ep, heading_offset_deg),
+        heading_offset_deg=float(heading_offset_deg),
     )
+
+
+def turned_start(ep: Episode, degrees: float) -> np.ndarray:
+    """`ep`'s start pose with its heading turned by `degrees` (signed), wrapped to +-pi."""
+    pose = np.array(ep.start_pose, dtype=np.float64)
+    pose[2] = math.remainder(pose[2] + math.radians(degrees), 2 * math.pi)
+    return pose
