@@ -22,8 +22,9 @@ from evaluation.experiments import PAPER_EXPERIMENTS, jobs  # noqa: E402
 from shared.conventions import parse_seeds  # noqa: E402
 
 IGNORED = ("wall_s", "same_run_as")  # a shared run's row names the row it repeats
-# the committed reference rows were made before the safety layer's spin escape existed
-COMMITTED = {"escape": False}
+# the committed reference rows were made with the paper's refinement alone: before the safety
+# layer's spin escape and its free-path fallback existed
+COMMITTED = {"escape": False, "path_fallback": "off"}
 
 
 def rows_by_key(path: Path, seeds: set[int]) -> dict[str, dict]:

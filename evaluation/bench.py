@@ -20,7 +20,7 @@ from tqdm import tqdm
 from evaluation import methods as method_registry
 from evaluation.experiments import Job, realized, run_key
 from services.perception.config import GATE, REPROJECT, TRACK, TRACKS
-from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, EscapeToward
+from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, PATH_FALLBACK, EscapeToward
 from services.sim.base_error import MAX_SIGMA
 
 log = logging.getLogger("intentreact.bench")
@@ -52,7 +52,7 @@ class BenchOptions:
     # ("gate": true in rows; rows made without it lack it)
     gate: bool = GATE
     # the refinement's free-path fallback (methods that refine); "off": the paper's alone
-    path_fallback: str = "off"
+    path_fallback: str = PATH_FALLBACK
     # the refinement with nothing free in any direction: "stop" (rows lack it) or "turn"
     trapped: str = "stop"
     escape: bool = True  # the safety layer's spin escape; rows made without it lack "escape"
@@ -404,11 +404,50 @@ def _run_job_star(args: tuple[Job, BenchOptions]) -> dict:
     return run_job(*args)
 
 
+# The settings a results file must share with the run that resumes it: (what a user reads,
+# the row's field, its value in rows made before the field existed).
+_REGIME_FIELDS: tuple[tuple[str, str, object], ...] = (
+    ("scene version", "scene_version", 1),
+    ("localiser", "localize", "pose"),
+    ("perception", "perception", "gt"),
+    ("place", "place", "gt"),
+    ("association", "association", "features"),
+    ("back views", "back_views", False),
+    ("track", "track", "off"),
+    ("base error", "base_error", 0.0),
+    ("reproject", "reproject", False),
+    ("gate", "gate", False),
+    ("odometry", "odometry", None),
+    ("realization", "realization", 0),
+)
+
+
+def _run_regime(opts: BenchOptions) -> dict[str, object]:
+    """This run's value of each field of `_REGIME_FIELDS`, as its rows will carry it."""
+    estimated = opts.perception != "gt"
+    return {
+        "scene_version": opts.scene_version,
+        "localize": opts.localizer,
+        "perception": opts.perception,
+        "place": opts.place,
+        "association": opts.association if estimated else "features",
+        "back_views": opts.back_views,  # refused with GT perception
+        "track": opts.track if estimated and opts.place == "vlad" else "off",
+        "base_error": opts.base_error,
+        "reproject": opts.reprojecting,
+        "gate": opts.gating,
+        "odometry": opts.odometry,
+        "realization": opts.realization,
+    }
+
+
 def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
-    """Keys already in `results`; refuses a file made with another scene version, localiser
-    or perception (resuming would mix two regimes in one table)."""
+    """Keys already in `results`; refuses a file made under another regime (scene version,
+    localiser, perception, ...: `_REGIME_FIELDS`), since resuming would mix two in one table,
+    naming each setting that differs."""
     if not results.exists():
         return set()
+    ours = _run_regime(opts) if opts is not None else {}
     keys = set()
     for line in results.read_text().splitlines():
         try:
@@ -417,45 +456,15 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
         except (json.JSONDecodeError, KeyError, TypeError):
             continue  # a line cut by an interrupted write: that job runs again
         if opts is not None:
-            theirs = (
-                row.get("scene_version", 1),
-                row.get("localize", "pose"),
-                row.get("perception", "gt"),
-                row.get("place", "gt"),
-                row.get("association", "features"),
-                row.get("back_views", False),
-                row.get("track", "off"),
-                row.get("base_error", 0.0),
-                row.get("reproject", False),
-                row.get("gate", False),
-                row.get("odometry"),
-                row.get("realization", 0),
-            )
-            ours = (
-                opts.scene_version,
-                opts.localizer,
-                opts.perception,
-                opts.place,
-                opts.association if opts.perception != "gt" else "features",
-                opts.back_views,  # refused with GT perception
-                opts.track if opts.perception != "gt" and opts.place == "vlad" else "off",
-                opts.base_error,
-                opts.reprojecting,
-                opts.gating,
-                opts.odometry,
-                opts.realization,
-            )
+            differ = [
+                f"{label} {row.get(field, default)} (this run: {ours[field]})"
+                for label, field, default in _REGIME_FIELDS
+                if row.get(field, default) != ours[field]
+            ]
             _same_environment(results, row, opts)
-            if theirs != ours:
+            if differ:
                 raise SystemExit(
-                    f"{results} holds rows of scene version {theirs[0]} / localiser "
-                    f"{theirs[1]} / perception {theirs[2]} (place {theirs[3]}, association "
-                    f"{theirs[4]}, back views {theirs[5]}, track {theirs[6]}, base error "
-                    f"{theirs[7]}, reproject {theirs[8]}, gate {theirs[9]}, odometry "
-                    f"{theirs[10]}, realization {theirs[11]}); this run is version {ours[0]} "
-                    f"/ {ours[1]} / {ours[2]} (place {ours[3]}, association {ours[4]}, back "
-                    f"views {ours[5]}, track {ours[6]}, base error {ours[7]}, reproject "
-                    f"{ours[8]}, gate {ours[9]}, odometry {ours[10]}, realization {ours[11]}): "
+                    f"{results} holds rows made under other settings: {', '.join(differ)}; "
                     "use another --out"
                 )
             _same_refinement(results, row, opts)

@@ -14,7 +14,7 @@ from evaluation.experiments import (
     parse_episodes,
 )
 from services.perception.config import GATE, REPROJECT
-from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD
+from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, PATH_FALLBACK
 from services.sim.base_error import MAX_SIGMA
 from shared.conventions import EVAL_SEED_START, parse_seeds
 
@@ -85,9 +85,10 @@ def bench(
         "more than 15 deg from the carried one waits until 3 agree",
     ),
     path_fallback: str = typer.Option(
-        "off",
-        help="the BEV refinement's free-path fallback (IR_SAFETY_PATH_FALLBACK): off (the "
-        "paper's refinement alone), blocked (before the side search) or stuck",
+        PATH_FALLBACK,
+        help="the BEV refinement's free-path fallback toward the intent "
+        "(IR_SAFETY_PATH_FALLBACK): stuck (where the robot would turn on the spot), blocked "
+        "(before the side search) or off (the paper's refinement alone)",
     ),
     trapped: str = typer.Option(
         "stop",

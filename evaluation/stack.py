@@ -14,7 +14,13 @@ from services.perception.config import GATE, REPROJECT, TRACK, PerceptionConfig
 from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
-from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, ESCAPE_TURNS, SafetyConfig
+from services.safety.config import (
+    ESCAPE_MEMORY_S,
+    ESCAPE_TOWARD,
+    ESCAPE_TURNS,
+    PATH_FALLBACK,
+    SafetyConfig,
+)
 from services.safety.logic import SafetyLogic
 from services.sim.episodes import Episode
 from services.sim.traversal import render_traversal
@@ -38,7 +44,7 @@ class StackOptions:
     reproject: bool = REPROJECT  # VLAD-PR tracked: unmatched masks take projected map objects
     gate: bool = GATE  # VLAD-PR tracked: a fix that jumps waits for others to confirm it
     # the refinement's free-path fallback (methods that refine): "off" = the paper's alone
-    path_fallback: str = "off"
+    path_fallback: str = PATH_FALLBACK
     trapped: str = "stop"  # the refinement with nothing free anywhere: stop or turn
     escape: bool = True  # the safety layer's spin escape (methods that refine)
     escape_toward: str = ESCAPE_TOWARD  # where it heads: open | intent | path

@@ -13,6 +13,7 @@ from shared.service import ServiceConfig
 ESCAPE_TURNS = 1.0  # the spin escape's default trigger: one full turn on the spot
 ESCAPE_TOWARD = "path"  # where the spin escape heads by default (SafetyConfig.escape_toward)
 ESCAPE_MEMORY_S = 20.0  # how long the path escape remembers seen floor (escape_memory_s)
+PATH_FALLBACK = "stuck"  # the refinement's free-path fallback by default (path_fallback)
 EscapeToward = Literal["open", "intent", "path"]
 
 
@@ -53,16 +54,19 @@ class SafetyConfig(ServiceConfig):
     min_distance: float = Field(0.4, gt=0)  # shorter refined waypoints trigger the side search
     search_deg: float = Field(60.0, ge=0, le=180)
     search_step_deg: float = Field(5.0, gt=0)
-    # the free BEV path toward the waypoint's direction, tried before turning on the spot
-    # ("stuck") or before the side search ("blocked": +5.1 SPL [+1.7, +8.5] paired over 480
-    # validation episodes, but it crept into contact in 9 of 972 evaluation episodes, which
-    # the paper's refinement never did); "off", the default: the paper's refinement alone
-    path_fallback: Literal["off", "stuck", "blocked"] = "off"
+    # the free BEV path toward the intent (`path_toward`), tried where the robot would turn
+    # on the spot ("stuck", the default: SPL +2.6 [+0.8, +4.4] at SR +0.0 paired over 720
+    # fresh validation episodes, +2.5 [+0.3, +4.7] at SR -0.4 over 480 others, no contact),
+    # or before the side search ("blocked": SR -3.3 [-6.2, -0.4] over the 480); "off": the
+    # paper's refinement alone
+    path_fallback: Literal["off", "stuck", "blocked"] = PATH_FALLBACK
     # nothing free in any direction: "stop" holds still until the view changes (the paper's
     # refinement); "turn" turns on the spot toward the intent instead
     trapped: Literal["stop", "turn"] = "stop"
     path_reach: float = Field(3.0, gt=0)  # its target: this far along the waypoint's direction
-    path_toward: Literal["waypoint", "intent"] = "waypoint"  # or along the intent, where valid
+    # the fallback's target: along the intent where one is valid (else the waypoint's
+    # direction), or always along the waypoint's direction
+    path_toward: Literal["waypoint", "intent"] = "intent"
     # the spin escape: after `escape_turns` full turns on the spot without `escape_m` of
     # progress, drive `escape_m` away from there (0 turns: never)
     escape_turns: float = Field(ESCAPE_TURNS, ge=0)

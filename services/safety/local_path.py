@@ -7,9 +7,12 @@ free all the way through. A straight-line search around the waypoint cannot see 
 over the free cells can: it goes through the opening when that brings the robot nearer the
 point the controller asked for. The point to steer at is chosen on the same cells, so it may
 lie on unseen floor beside the robot; only the arc the base then drives is checked against the
-grid as seen. That is why the fallback is off by default: at the slowed speed the arc check
-looks a few centimetres ahead, and the base can creep along a wall it only remembers
-(README, "Opt-in: a free-path fallback")."""
+grid as seen: at the slowed speed the arc check looks a few centimetres ahead, and a base
+steered this way before the side search ("blocked", before the spin escape existed) crept
+along walls it only remembered in 9 of 972 evaluation episodes. Tried only where the robot
+would otherwise turn on the spot ("stuck", the default) it touched nothing in 1,200
+validation episodes and a wall in 1 of 972 evaluation episodes, and shortens the paths of
+successes (README, "The free-path fallback")."""
 
 from __future__ import annotations
 

@@ -30,17 +30,17 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
         assert r["scene_version"] == 2 and r["localize"] == "position"
         assert 1 <= r["steps"] <= 15
     assert "weights" not in rows[0] and rows[1]["weights"] == "weights/v2/intentreact.pt"
-    # the paper's refinement alone: no row names a path fallback
-    assert "path_fallback" not in rows[0] and "path_fallback" not in rows[1]
+    # the free-path fallback where the robot would turn on the spot is on by default and
+    # named on the rows of methods that refine
+    assert "path_fallback" not in rows[0] and rows[1]["path_fallback"] == "stuck"
     # the spin escape is on by default and named on the rows of methods that refine, with
     # where it heads (rows of the first escape, toward the most open direction, lack that)
     assert "escape" not in rows[0] and rows[1]["escape"] is True
     assert "escape_toward" not in rows[0] and rows[1]["escape_toward"] == "path"
     assert "escape_memory_s" not in rows[0] and rows[1]["escape_memory_s"] == 20.0
-    fallback = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=15, path_fallback="stuck")
-    for m, refines in (("robohop", False), ("intentreact", True)):
-        row = run_job(Job("main", m, SEED, "imitate"), fallback)
-        assert ("path_fallback" in row) is refines and row.get("path_fallback", "stuck") == "stuck"
+    paper = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=15, path_fallback="off")
+    for m in ("robohop", "intentreact"):  # the paper's refinement alone names none
+        assert "path_fallback" not in run_job(Job("main", m, SEED, "imitate"), paper)
     (map_path,) = (tmp_path / "maps").glob("v2-*.irmap")
     topo = load_map(map_path)
     scene = worker.scene_obj
@@ -79,6 +79,7 @@ def test_a_traced_job_records_each_step_with_the_safety_layers_reason(
     reasons = {s.reason.split("+")[0] for s in res.trajectory}
     assert reasons and reasons <= {
         "free",
+        "path",
         "rotate",
         "pulled_back",
         "slid",
@@ -110,24 +111,29 @@ def test_results_of_another_regime_are_not_resumed(tmp_path):
     results = tmp_path / "results.jsonl"
     results.write_text(json.dumps({"key": "a", "scene_version": 2, "localize": "position"}) + "\n")
     assert done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2)) == {"a"}
-    with pytest.raises(SystemExit, match="scene version 2 / localiser position"):
+    with pytest.raises(
+        SystemExit,
+        match="other settings: scene version 2 \\(this run: 1\\), localiser position \\(this run: pose\\); use another --out",
+    ):
         done_keys(results, BenchOptions(out_dir=tmp_path))
     with pytest.raises(ValueError, match="localize='gps'"):
         BenchOptions(out_dir=tmp_path, localize="gps")
 
 
 def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
-    assert BenchOptions(out_dir=tmp_path, scene_version=2).path_fallback == "off"
+    assert BenchOptions(out_dir=tmp_path, scene_version=2).path_fallback == "stuck"
     with pytest.raises(ValueError, match="path_fallback='always'"):
         BenchOptions(out_dir=tmp_path, path_fallback="always")
     results = tmp_path / "results.jsonl"
     regime = {"scene_version": 2, "localize": "position"}
     rows = [
         {"key": "t", "method": "tango", **regime},  # no refinement: any fallback may resume
-        # the paper's refinement + the escape along the free path (today's default)
+        # the fallback where the robot would turn on the spot + the escape along the free
+        # path (today's defaults)
         {
             "key": "i",
             "method": "intentreact",
+            "path_fallback": "stuck",
             "escape": True,
             "escape_toward": "path",
             "escape_memory_s": 20.0,
@@ -138,20 +144,27 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     results.write_text("".join(json.dumps(r) + "\n" for r in rows))
     assert done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2)) == {"t", "i", "e"}
     blocked = BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="blocked")
-    with pytest.raises(SystemExit, match="path fallback 'off'.*this run uses 'blocked'"):
+    with pytest.raises(SystemExit, match="path fallback 'stuck'.*this run uses 'blocked'"):
         done_keys(results, blocked)
+    paper = tmp_path / "paper.jsonl"  # the paper's refinement alone: rows name no fallback
+    row = {"key": "p", "method": "intentreact", "escape": True, "escape_toward": "path"}
+    paper.write_text(json.dumps(row | {"escape_memory_s": 20.0, **regime}) + "\n")
+    with pytest.raises(SystemExit, match="path fallback 'off'.*this run uses 'stuck'"):
+        done_keys(paper, BenchOptions(out_dir=tmp_path, scene_version=2))
+    assert done_keys(paper, BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="off"))
     # rows made before the spin escape (no "escape") are never mixed with rows made with it
     with pytest.raises(SystemExit, match="rows made with the spin escape.*--escape"):
         done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2, escape=False))
     older = tmp_path / "older.jsonl"
-    older.write_text(json.dumps({"key": "o", "method": "intentreact", **regime}) + "\n")
+    refined = {"path_fallback": "stuck", **regime}
+    older.write_text(json.dumps({"key": "o", "method": "intentreact", **refined}) + "\n")
     with pytest.raises(SystemExit, match="made without the spin escape.*--no-escape"):
         done_keys(older, BenchOptions(out_dir=tmp_path, scene_version=2))
     assert done_keys(older, BenchOptions(out_dir=tmp_path, scene_version=2, escape=False)) == {"o"}
     # rows of an escape that headed elsewhere (the first one, toward the most open direction,
     # named no direction) are another regime too
     first = tmp_path / "first.jsonl"
-    first.write_text(json.dumps({"key": "f", "method": "intentreact", "escape": True, **regime}))
+    first.write_text(json.dumps({"key": "f", "method": "intentreact", "escape": True, **refined}))
     with pytest.raises(SystemExit, match="heads 'open'; this run's heads 'path'.*--escape-toward"):
         done_keys(first, BenchOptions(out_dir=tmp_path, scene_version=2))
     opened = BenchOptions(out_dir=tmp_path, scene_version=2, escape_toward="open")
@@ -162,7 +175,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
         BenchOptions(out_dir=tmp_path, escape_toward="west")
     # rows of the path escape without its floor memory are another regime again
     forgetful = tmp_path / "forgetful.jsonl"
-    row = {"key": "m", "method": "intentreact", "escape": True, "escape_toward": "path", **regime}
+    row = {"key": "m", "method": "intentreact", "escape": True, "escape_toward": "path", **refined}
     forgetful.write_text(json.dumps(row) + "\n")
     with pytest.raises(SystemExit, match="remembers 0.0 s of floor; this run's 20.0 s"):
         done_keys(forgetful, BenchOptions(out_dir=tmp_path, scene_version=2))
@@ -177,12 +190,12 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     from evaluation.stack import StackOptions, service_configs
 
     cfgs = service_configs(
-        methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions(path_fallback="stuck")
+        methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions(path_fallback="off")
     )
-    assert cfgs["safety"].path_fallback == "stuck"
-    monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "stuck")  # the bench's setting wins
-    cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions())
     assert cfgs["safety"].path_fallback == "off"
+    monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "off")  # the bench's setting wins
+    cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions())
+    assert cfgs["safety"].path_fallback == "stuck" and cfgs["safety"].path_toward == "intent"
     assert cfgs["safety"].escape_turns == 1.0 and cfgs["safety"].escape_toward == "path"
     assert cfgs["safety"].escape_memory_s == 20.0
     forget = StackOptions(escape_memory_s=0.0)
@@ -348,7 +361,7 @@ def test_rows_driven_with_a_base_error_say_so_and_are_never_mixed(worker, tmp_pa
     results = tmp_path / "results.jsonl"
     results.write_text(json.dumps(row) + "\n")
     assert done_keys(results, drifting) == {row["key"]}
-    with pytest.raises(SystemExit, match="base error 0.1, .*; this run .* base error 0.0, "):
+    with pytest.raises(SystemExit, match="other settings: base error 0.1 \\(this run: 0.0\\); use"):
         done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2))
     with pytest.raises(ValueError, match="base_error=0.9"):
         BenchOptions(out_dir=tmp_path, base_error=0.9)
@@ -372,7 +385,7 @@ def test_another_realization_draws_other_trajectories_and_is_never_mixed(
     results = tmp_path / "results.jsonl"
     results.write_text(json.dumps(again) + "\n")
     assert done_keys(results, drawn) == {again["key"]}
-    with pytest.raises(SystemExit, match="realization 1\\); this run .* realization 0\\)"):
+    with pytest.raises(SystemExit, match="other settings: realization 1 \\(this run: 0\\); use"):
         done_keys(results, base)
     for bad in (-1, 1.5):
         with pytest.raises(ValueError, match=f"realization={bad}"):

@@ -136,7 +136,9 @@ def test_vlad_rows_made_without_odometry_tracking_are_not_resumed_with_it(tmp_pa
     results.write_text(json.dumps({**row, "place": "vlad"}) + "\n")
     est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
     assert done_keys(results, BenchOptions(**est, track="off")) == {"k"}
-    with pytest.raises(SystemExit, match="track off, .*; this run .* track odometry, "):
+    with pytest.raises(
+        SystemExit, match="other settings: track off \\(this run: odometry\\), reproject False "
+    ):
         done_keys(results, BenchOptions(**est))
     gt = tmp_path / "gt.jsonl"  # GT-PR rows never carry it: the paper's position
     gt.write_text(json.dumps({**row, "place": "gt"}) + "\n")
@@ -145,7 +147,9 @@ def test_vlad_rows_made_without_odometry_tracking_are_not_resumed_with_it(tmp_pa
         BenchOptions(**est, track="gps")
     tracked = tmp_path / "tracked.jsonl"  # calibrated odometry is a regime of its own
     tracked.write_text(json.dumps({**row, "place": "vlad", "track": "odometry"}) + "\n")
-    with pytest.raises(SystemExit, match="track odometry, .*; this run .* track calibrated, "):
+    with pytest.raises(
+        SystemExit, match="other settings: track odometry \\(this run: calibrated\\)"
+    ):
         done_keys(tracked, BenchOptions(**est, track="calibrated"))
 
 
@@ -158,7 +162,9 @@ def test_tracked_vlad_rows_made_without_reprojection_are_not_resumed_with_it(tmp
     est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated", "place": "vlad"}
     assert BenchOptions(**est).reprojecting
     assert done_keys(results, BenchOptions(**est, reproject=False, gate=False)) == {"k"}
-    with pytest.raises(SystemExit, match="reproject False, .*\\); this run .* reproject True, "):
+    with pytest.raises(
+        SystemExit, match="other settings: reproject False \\(this run: True\\); use"
+    ):
         done_keys(results, BenchOptions(**est, gate=False))
     assert not BenchOptions(**est, track="off").reprojecting
     assert not BenchOptions(**{**est, "place": "gt"}).reprojecting
@@ -179,7 +185,7 @@ def test_tracked_vlad_rows_made_without_the_fix_gate_are_not_resumed_with_it(tmp
     assert done_keys(results, BenchOptions(**est, gate=False)) == {"k"}
     with pytest.raises(
         SystemExit,
-        match="gate False, odometry None, realization 0\\); this run .* gate True, odometry None, realization 0\\)",
+        match="other settings: gate False \\(this run: True\\); use",
     ):
         done_keys(results, BenchOptions(**est))
     assert not BenchOptions(**est, track="off").gating
@@ -214,7 +220,7 @@ def test_rows_with_the_bases_odometry_say_so_and_its_measure_carries_the_pose(
     results.write_text(json.dumps(row) + "\n")
     with pytest.raises(
         SystemExit,
-        match="odometry 0.0, realization 0\\); this run .* odometry None, realization 0\\)",
+        match="other settings: odometry 0.0 \\(this run: None\\); use",
     ):
         done_keys(results, BenchOptions(**est, base_error=0.3))
     with pytest.raises(ValueError, match="odometry=0.9"):

@@ -87,12 +87,16 @@ def test_min_gain_bounds_what_counts_as_a_way_round() -> None:
 
 
 def test_config_names_the_fallback_and_rejects_an_unknown_one(monkeypatch) -> None:
-    monkeypatch.delenv("IR_SAFETY_PATH_FALLBACK", raising=False)
-    assert SafetyConfig().path_fallback == "off"  # the paper's refinement alone by default
-    monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "stuck")
+    for name in ("IR_SAFETY_PATH_FALLBACK", "IR_SAFETY_PATH_TOWARD"):
+        monkeypatch.delenv(name, raising=False)
+    # by default the fallback is tried where the robot would turn on the spot, toward the intent
+    default = SafetyConfig()
+    assert (default.path_fallback, default.path_toward) == ("stuck", "intent")
+    assert SafetyLogic(default).refine_params.path_fallback == "stuck"
+    monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "off")  # the paper's refinement alone
     monkeypatch.setenv("IR_SAFETY_PATH_REACH", "2.5")
     logic = SafetyLogic(SafetyConfig())
-    assert logic.refine_params.path_fallback == "stuck"
+    assert logic.refine_params.path_fallback == "off"
     assert logic.refine_params.path.reach == 2.5
     monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "sometimes")
     with pytest.raises(ValueError, match="path_fallback"):
