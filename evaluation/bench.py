@@ -329,6 +329,12 @@ def _weights_name(path: Path) -> str:
 def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
     """The settings a row was made under, as `done_keys` compares them; error rows carry them
     too, so a resumed run judges them like the others."""
+    return _episode_regime(opts) | _method_regime(opts, method)
+
+
+def _episode_regime(opts: BenchOptions) -> dict:
+    """The settings every row of a run carries whatever its method (`_REGIME_FIELDS`), each
+    only where it is not the value rows made before it existed read as."""
     out: dict = {}
     if opts.scene_version != 1 or opts.localizer != "pose":  # rows of the first regime lack them
         out |= {"scene_version": opts.scene_version, "localize": opts.localizer}
@@ -344,6 +350,18 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
             out["reproject"] = True
         if opts.gating:
             out["gate"] = True
+    if opts.base_error > 0:
+        out["base_error"] = opts.base_error
+    if opts.odometry is not None:
+        out["odometry"] = opts.odometry
+    if opts.realization:
+        out["realization"] = opts.realization
+    return out
+
+
+def _method_regime(opts: BenchOptions, method: method_registry.Method) -> dict:
+    """The settings of `method`'s rows beyond the episode's: refinement and environment."""
+    out: dict = {}
     if method.refine and opts.path_fallback != "off":
         out["path_fallback"] = opts.path_fallback
     if method.refine and opts.trapped != "stop":
@@ -354,12 +372,6 @@ def _regime(opts: BenchOptions, method: method_registry.Method) -> dict:
             out["escape_toward"] = opts.escape_toward
         if opts.escape_toward == "path" and opts.escape_memory_s > 0:
             out["escape_memory_s"] = opts.escape_memory_s
-    if opts.base_error > 0:
-        out["base_error"] = opts.base_error
-    if opts.odometry is not None:
-        out["odometry"] = opts.odometry
-    if opts.realization:
-        out["realization"] = opts.realization
     if env := _environment(opts, method):
         out["env"] = env
     return out
@@ -404,8 +416,9 @@ def _run_job_star(args: tuple[Job, BenchOptions]) -> dict:
     return run_job(*args)
 
 
-# The settings a results file must share with the run that resumes it: (what a user reads,
-# the row's field, its value in rows made before the field existed).
+# The settings a results file must share with the run that resumes it (`_episode_regime`
+# writes them on every row): what a user reads, the row's field, and its value in rows that
+# lack it (made before the field existed, or at the default).
 _REGIME_FIELDS: tuple[tuple[str, str, object], ...] = (
     ("scene version", "scene_version", 1),
     ("localiser", "localize", "pose"),
@@ -422,32 +435,13 @@ _REGIME_FIELDS: tuple[tuple[str, str, object], ...] = (
 )
 
 
-def _run_regime(opts: BenchOptions) -> dict[str, object]:
-    """This run's value of each field of `_REGIME_FIELDS`, as its rows will carry it."""
-    estimated = opts.perception != "gt"
-    return {
-        "scene_version": opts.scene_version,
-        "localize": opts.localizer,
-        "perception": opts.perception,
-        "place": opts.place,
-        "association": opts.association if estimated else "features",
-        "back_views": opts.back_views,  # refused with GT perception
-        "track": opts.track if estimated and opts.place == "vlad" else "off",
-        "base_error": opts.base_error,
-        "reproject": opts.reprojecting,
-        "gate": opts.gating,
-        "odometry": opts.odometry,
-        "realization": opts.realization,
-    }
-
-
 def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
     """Keys already in `results`; refuses a file made under another regime (scene version,
     localiser, perception, ...: `_REGIME_FIELDS`), since resuming would mix two in one table,
     naming each setting that differs."""
     if not results.exists():
         return set()
-    ours = _run_regime(opts) if opts is not None else {}
+    ours = _episode_regime(opts) if opts is not None else {}
     keys = set()
     for line in results.read_text().splitlines():
         try:
@@ -457,9 +451,9 @@ def done_keys(results: Path, opts: BenchOptions | None = None) -> set[str]:
             continue  # a line cut by an interrupted write: that job runs again
         if opts is not None:
             differ = [
-                f"{label} {row.get(field, default)} (this run: {ours[field]})"
+                f"{label} {row.get(field, default)} (this run: {ours.get(field, default)})"
                 for label, field, default in _REGIME_FIELDS
-                if row.get(field, default) != ours[field]
+                if row.get(field, default) != ours.get(field, default)
             ]
             _same_environment(results, row, opts)
             if differ:
