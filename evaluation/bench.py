@@ -26,6 +26,19 @@ from services.sim.base_error import MAX_SIGMA
 log = logging.getLogger("intentreact.bench")
 
 
+# Perception regimes that run without the free-path fallback unless told, each chosen on its
+# own validation scenes (results/validation/README.md): with estimated perception and GT-PR
+# it cost SR -3.5 [-9.0, +2.1], SPL -1.7 [-6.2, +2.9] over 900-935 (Imitate SR -11.1
+# [-22.2, -2.8]), where with GT perception it gained SPL +2.6 [+0.8, +4.4].
+FALLBACK_OFF = frozenset({("estimated", "gt")})
+
+
+def default_path_fallback(perception: str, place: str) -> str:
+    """The free-path fallback a run of this perception (and estimated localiser) uses
+    unless told: "off" for the regimes of `FALLBACK_OFF`, the safety layer's default else."""
+    return "off" if (perception, place) in FALLBACK_OFF else PATH_FALLBACK
+
+
 @dataclass(frozen=True)
 class BenchOptions:
     out_dir: Path
@@ -51,8 +64,9 @@ class BenchOptions:
     # VLAD-PR tracked: a fix that jumps from the carried pose waits for others to confirm it
     # ("gate": true in rows; rows made without it lack it)
     gate: bool = GATE
-    # the refinement's free-path fallback (methods that refine); "off": the paper's alone
-    path_fallback: str = PATH_FALLBACK
+    # the refinement's free-path fallback (methods that refine); "off": the paper's alone;
+    # None: the perception regime's own (`default_path_fallback`)
+    path_fallback: str | None = None
     # the refinement with nothing free in any direction: "stop" (rows lack it) or "turn"
     trapped: str = "stop"
     escape: bool = True  # the safety layer's spin escape; rows made without it lack "escape"
@@ -72,6 +86,9 @@ class BenchOptions:
     realization: int = 0
 
     def __post_init__(self) -> None:
+        if self.path_fallback is None:
+            fallback = default_path_fallback(self.perception, self.place)
+            object.__setattr__(self, "path_fallback", fallback)
         if self.path_fallback not in ("off", "stuck", "blocked"):
             raise ValueError(f"path_fallback={self.path_fallback!r}: choose off, stuck or blocked")
         if self.trapped not in ("stop", "turn"):

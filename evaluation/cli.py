@@ -84,11 +84,12 @@ def bench(
         help="VLAD-PR tracked (IR_PERCEPTION_GATE): a position fix more than 0.5 m or a yaw "
         "more than 15 deg from the carried one waits until 3 agree",
     ),
-    path_fallback: str = typer.Option(
-        PATH_FALLBACK,
+    path_fallback: str | None = typer.Option(
+        None,
         help="the BEV refinement's free-path fallback toward the intent "
         "(IR_SAFETY_PATH_FALLBACK): stuck (where the robot would turn on the spot), blocked "
-        "(before the side search) or off (the paper's refinement alone)",
+        f"(before the side search) or off (the paper's refinement alone); default: off with "
+        f"--perception estimated --place gt, {PATH_FALLBACK} otherwise",
     ),
     trapped: str = typer.Option(
         "stop",

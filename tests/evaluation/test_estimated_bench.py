@@ -63,6 +63,8 @@ def test_estimated_episodes_drive_on_estimated_maps(
     assert row.get("association", "features") == association
     assert row.get("back_views", False) == back_views
     assert row.get("track") == ("odometry" if place == "vlad" else None)  # GT-PR: the paper's
+    # GT-PR runs the paper's refinement alone by default, VLAD-PR the free-path fallback
+    assert row.get("path_fallback") == ("stuck" if place == "vlad" else None)
     assert row["steps"] == 40 or row["success"], row
     assert row["travelled"] > 0.5, row  # it drove
     kind = ("" if association == "features" else f"{association}-") + ("back3-" * back_views)
@@ -76,6 +78,41 @@ def test_estimated_episodes_drive_on_estimated_maps(
         assert same_place.sum() >= topo.num_images // 4
     goal = int(map_path.with_name(map_path.name + ".goal").read_text())
     assert goal > 0
+
+
+def test_each_perception_regime_has_its_own_fallback_default(tmp_path, monkeypatch):
+    est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated"}
+    assert BenchOptions(**est, place="gt").path_fallback == "off"
+    assert BenchOptions(**est, place="vlad").path_fallback == "stuck"
+    assert BenchOptions(out_dir=tmp_path, scene_version=2).path_fallback == "stuck"
+    assert BenchOptions(**est, place="gt", path_fallback="stuck").path_fallback == "stuck"
+    # GT-PR rows made with the fallback are refused by a default GT-PR run, and vice versa
+    results = tmp_path / "results.jsonl"
+    regime = {"scene_version": 2, "localize": "position", "perception": "estimated"}
+    escape = {"escape": True, "escape_toward": "path", "escape_memory_s": 20.0}
+    row = {"key": "g", "method": "intentreact", "place": "gt", **regime, **escape}
+    results.write_text(json.dumps({**row, "path_fallback": "stuck"}) + "\n")
+    with pytest.raises(SystemExit, match="--path-fallback stuck"):
+        done_keys(results, BenchOptions(**est, place="gt"))
+    results.write_text(json.dumps(row) + "\n")
+    assert done_keys(results, BenchOptions(**est, place="gt")) == {"g"}
+    # the command line leaves the choice to the regime unless told
+    from typer.testing import CliRunner
+
+    from intentreact.cli import build_app
+
+    seen = []
+
+    def stop(todo, opts):  # what the command would run with, then out before any episode
+        seen.append(opts)
+        raise SystemExit(0)
+
+    monkeypatch.setattr("evaluation.bench.check_runnable", stop)
+    args = ["bench", "--seeds", "900", "--experiments", "main", "--methods", "intentreact",
+            "--allow-train-seeds", "--perception", "estimated", "--out", str(tmp_path / "o")]  # fmt: skip
+    CliRunner().invoke(build_app(), [*args, "--place", "gt"])
+    CliRunner().invoke(build_app(), [*args, "--place", "gt", "--path-fallback", "stuck"])
+    assert [o.path_fallback for o in seen] == ["off", "stuck"]
 
 
 def test_rows_of_another_perception_are_not_resumed(tmp_path):
