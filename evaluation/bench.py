@@ -26,17 +26,13 @@ from services.sim.base_error import MAX_SIGMA
 log = logging.getLogger("intentreact.bench")
 
 
-# Perception regimes that run without the free-path fallback unless told, each chosen on its
-# own validation scenes (results/validation/README.md): with estimated perception and GT-PR
-# it cost SR -3.5 [-9.0, +2.1], SPL -1.7 [-6.2, +2.9] over 900-935 (Imitate SR -11.1
-# [-22.2, -2.8]), where with GT perception it gained SPL +2.6 [+0.8, +4.4].
-FALLBACK_OFF = frozenset({("estimated", "gt")})
-
-
 def default_path_fallback(perception: str, place: str) -> str:
-    """The free-path fallback a run of this perception (and estimated localiser) uses
-    unless told: "off" for the regimes of `FALLBACK_OFF`, the safety layer's default else."""
-    return "off" if (perception, place) in FALLBACK_OFF else PATH_FALLBACK
+    """The free-path fallback a run uses unless told: "off" with estimated perception and
+    GT-PR, the safety layer's default else. Chosen on each regime's validation scenes
+    (results/validation/README.md): with GT-PR it cost SR -3.5 [-9.0, +2.1], SPL -1.7
+    [-6.2, +2.9] over 900-935 (Imitate SR -11.1 [-22.2, -2.8]); with VLAD-PR it read SR +0.0,
+    SPL +2.0, with GT perception SPL +2.6 [+0.8, +4.4]."""
+    return "off" if (perception, place) == ("estimated", "gt") else PATH_FALLBACK
 
 
 @dataclass(frozen=True)

@@ -88,7 +88,7 @@ def bench(
         None,
         help="the BEV refinement's free-path fallback toward the intent "
         "(IR_SAFETY_PATH_FALLBACK): stuck (where the robot would turn on the spot), blocked "
-        f"(before the side search) or off (the paper's refinement alone); default: off with "
+        "(before the side search) or off (the paper's refinement alone); default: off with "
         f"--perception estimated --place gt, {PATH_FALLBACK} otherwise",
     ),
     trapped: str = typer.Option(
