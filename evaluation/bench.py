@@ -20,7 +20,14 @@ from tqdm import tqdm
 from evaluation import methods as method_registry
 from evaluation.experiments import Job, realized, run_key
 from services.perception.config import GATE, REPROJECT, TRACK, TRACKS
-from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, PATH_FALLBACK, EscapeToward
+from services.safety.config import (
+    BEHIND_WAYPOINT,
+    ESCAPE_MEMORY_S,
+    ESCAPE_TOWARD,
+    PATH_FALLBACK,
+    BehindWaypoint,
+    EscapeToward,
+)
 from services.sim.base_error import MAX_SIGMA
 
 log = logging.getLogger("intentreact.bench")
@@ -33,6 +40,15 @@ def default_path_fallback(perception: str, place: str) -> str:
     [-6.2, +2.9] over 900-935 (Imitate SR -11.1 [-22.2, -2.8]); with VLAD-PR it read SR +0.0,
     SPL +2.0, with GT perception SPL +2.6 [+0.8, +4.4]."""
     return "off" if (perception, place) == ("estimated", "gt") else PATH_FALLBACK
+
+
+def default_behind_waypoint(perception: str, place: str) -> str:
+    """What the refinement does with a waypoint behind the robot while the intent lies ahead,
+    unless told: the safety layer's default (drive the free path toward the intent) with GT
+    perception, where it was chosen on validation scenes (results/validation/README.md);
+    "rotate" (turn on the spot toward the waypoint, as before) with estimated perception,
+    where it has not been measured on that mode's validation scenes."""
+    return BEHIND_WAYPOINT if perception == "gt" else "rotate"
 
 
 @dataclass(frozen=True)
@@ -65,6 +81,10 @@ class BenchOptions:
     path_fallback: str | None = None
     # the refinement with nothing free in any direction: "stop" (rows lack it) or "turn"
     trapped: str = "stop"
+    # a waypoint behind the robot with the intent ahead: "path" (the free path toward the
+    # intent; rows say so) or "rotate" (on the spot toward the waypoint; rows lack it);
+    # None: the perception regime's own (`default_behind_waypoint`)
+    behind_waypoint: str | None = None
     escape: bool = True  # the safety layer's spin escape; rows made without it lack "escape"
     # where the escape heads; rows of the most open direction (the first escape) lack it
     escape_toward: str = ESCAPE_TOWARD
@@ -87,6 +107,14 @@ class BenchOptions:
             object.__setattr__(self, "path_fallback", fallback)
         if self.path_fallback not in ("off", "stuck", "blocked"):
             raise ValueError(f"path_fallback={self.path_fallback!r}: choose off, stuck or blocked")
+        if self.behind_waypoint is None:
+            behind = default_behind_waypoint(self.perception, self.place)
+            object.__setattr__(self, "behind_waypoint", behind)
+        if self.behind_waypoint not in get_args(BehindWaypoint):
+            raise ValueError(
+                f"behind_waypoint={self.behind_waypoint!r}: choose "
+                + ", ".join(get_args(BehindWaypoint))
+            )
         if self.trapped not in ("stop", "turn"):
             raise ValueError(f"trapped={self.trapped!r}: choose stop or turn")
         if self.escape_toward not in get_args(EscapeToward):
@@ -268,6 +296,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
         gate=opts.gating,
         path_fallback=opts.path_fallback,
         trapped=opts.trapped,
+        behind_waypoint=opts.behind_waypoint,
         escape=opts.escape,
         escape_toward=opts.escape_toward,
         escape_memory_s=opts.escape_memory_s,
@@ -379,6 +408,8 @@ def _method_regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out["path_fallback"] = opts.path_fallback
     if method.refine and opts.trapped != "stop":
         out["trapped"] = opts.trapped
+    if method.refine and method.intent and opts.behind_waypoint != "rotate":
+        out["behind_waypoint"] = opts.behind_waypoint
     if method.refine and opts.escape:
         out["escape"] = True
         if opts.escape_toward != "open":
@@ -515,6 +546,12 @@ def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
         raise SystemExit(
             f"{results} holds {row['method']} rows made with trapped={trapped!r}; this run "
             f"uses {opts.trapped!r}: use another --out (or --trapped {trapped})"
+        )
+    behind = row.get("behind_waypoint", "rotate")  # only where an intent reaches the safety layer
+    if refines and method.intent and behind != opts.behind_waypoint:
+        raise SystemExit(
+            f"{results} holds {row['method']} rows made with behind_waypoint={behind!r}; this "
+            f"run uses {opts.behind_waypoint!r}: use another --out (or --behind-waypoint {behind})"
         )
     escaped = bool(row.get("escape", False))
     if refines and escaped != opts.escape:

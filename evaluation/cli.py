@@ -14,7 +14,7 @@ from evaluation.experiments import (
     parse_episodes,
 )
 from services.perception.config import GATE, REPROJECT
-from services.safety.config import ESCAPE_MEMORY_S, ESCAPE_TOWARD, PATH_FALLBACK
+from services.safety.config import BEHIND_WAYPOINT, ESCAPE_MEMORY_S, ESCAPE_TOWARD, PATH_FALLBACK
 from services.sim.base_error import MAX_SIGMA
 from shared.conventions import EVAL_SEED_START, parse_seeds
 
@@ -95,6 +95,13 @@ def bench(
         "stop",
         help="the BEV refinement with nothing free in any direction (IR_SAFETY_TRAPPED): stop "
         "(hold still until the view changes) or turn (on the spot, toward the intent)",
+    ),
+    behind_waypoint: str | None = typer.Option(
+        None,
+        help="a waypoint behind the robot while the intent lies within 90 deg of straight "
+        "ahead (IR_SAFETY_BEHIND_WAYPOINT): path (drive the free BEV path toward the intent) "
+        "or rotate (turn on the spot toward the waypoint, the paper's refinement); default: "
+        f"{BEHIND_WAYPOINT} with GT perception, rotate with --perception estimated",
     ),
     escape: bool = typer.Option(
         True,
@@ -178,6 +185,7 @@ def bench(
             gate=gate,
             path_fallback=path_fallback,
             trapped=trapped,
+            behind_waypoint=behind_waypoint,
             escape=escape,
             escape_toward=escape_toward,
             escape_memory_s=escape_memory,

@@ -81,6 +81,7 @@ SETTINGS = (
     "realization",
     "path_fallback",
     "trapped",
+    "behind_waypoint",
     "escape",
     "escape_toward",
     "escape_memory_s",

@@ -22,6 +22,7 @@ class Method:
     controller: str  # "network" | "robohop" | "tango" | "expert" (an evaluation bound)
     weights: str | None = None  # file under weights/
     refine: bool = False  # feasibility-aware waypoint refinement (paper §III-D)
+    intent: bool = False  # its waypoints read the planner's intent (and carry it to safety)
 
     @property
     def weights_path(self) -> Path | None:
@@ -44,22 +45,22 @@ METHODS: dict[str, Method] = {
         Method("robohop", "robohop"),
         Method("tango", "tango"),
         Method("objectreact", "network", "objectreact.pt"),
-        Method("intentreact", "network", "intentreact.pt", refine=True),
+        Method("intentreact", "network", "intentreact.pt", refine=True, intent=True),
         # ablations (paper Table III): base, +intent, +BEV, both (= intentreact)
         Method("base", "network", "objectreact.pt"),
-        Method("+intent", "network", "intentreact.pt"),
+        Method("+intent", "network", "intentreact.pt", intent=True),
         Method("+bev", "network", "objectreact.pt", refine=True),
         # intent design variants, all with BEV refinement like the full method
-        Method("sign", "network", "intentreact_sign.pt", refine=True),
-        Method("concat", "network", "intentreact_concat.pt", refine=True),
-        Method("+dist", "network", "intentreact_dist.pt", refine=True),
+        Method("sign", "network", "intentreact_sign.pt", refine=True, intent=True),
+        Method("concat", "network", "intentreact_concat.pt", refine=True, intent=True),
+        Method("+dist", "network", "intentreact_dist.pt", refine=True, intent=True),
         # TANGO kept off the walls: its waypoints refined on the BEV, with the spin escape
         # (which heads for the most open direction: TANGO carries no intent)
         Method("tango+bev", "tango", refine=True),
         # a bound, not a method: the geodesic expert's waypoints from the true pose (what the
         # networks are trained to imitate), executed as they are or through the safety layer
-        Method("expert", "expert"),
-        Method("expert+bev", "expert", refine=True),
+        Method("expert", "expert", intent=True),
+        Method("expert+bev", "expert", refine=True, intent=True),
     ]
 }
 

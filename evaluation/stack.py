@@ -15,6 +15,7 @@ from services.planner.builder import build_map
 from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
 from services.safety.config import (
+    BEHIND_WAYPOINT,
     ESCAPE_MEMORY_S,
     ESCAPE_TOWARD,
     ESCAPE_TURNS,
@@ -46,6 +47,7 @@ class StackOptions:
     # the refinement's free-path fallback (methods that refine): "off" = the paper's alone
     path_fallback: str = PATH_FALLBACK
     trapped: str = "stop"  # the refinement with nothing free anywhere: stop or turn
+    behind_waypoint: str = BEHIND_WAYPOINT  # a waypoint behind, intent ahead: path | rotate
     escape: bool = True  # the safety layer's spin escape (methods that refine)
     escape_toward: str = ESCAPE_TOWARD  # where it heads: open | intent | path
     escape_memory_s: float = ESCAPE_MEMORY_S  # the path escape's floor memory (0: none)
@@ -135,6 +137,7 @@ def service_settings(
         "build_bev": method.refine or not lockstep,
         "path_fallback": opts.path_fallback,
         "trapped": opts.trapped,
+        "behind_waypoint": opts.behind_waypoint,
         "escape_turns": ESCAPE_TURNS if opts.escape else 0.0,
         "escape_toward": opts.escape_toward,
         "escape_memory_s": opts.escape_memory_s,

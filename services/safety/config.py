@@ -14,6 +14,8 @@ ESCAPE_TURNS = 1.0  # the spin escape's default trigger: one full turn on the sp
 ESCAPE_TOWARD = "path"  # where the spin escape heads by default (SafetyConfig.escape_toward)
 ESCAPE_MEMORY_S = 20.0  # how long the path escape remembers seen floor (escape_memory_s)
 PATH_FALLBACK = "stuck"  # the refinement's free-path fallback by default (path_fallback)
+BEHIND_WAYPOINT = "path"  # a waypoint behind the robot, by default (behind_waypoint)
+BehindWaypoint = Literal["rotate", "path"]
 EscapeToward = Literal["open", "intent", "path"]
 
 
@@ -63,6 +65,12 @@ class SafetyConfig(ServiceConfig):
     # nothing free in any direction: "stop" holds still until the view changes (the paper's
     # refinement); "turn" turns on the spot toward the intent instead
     trapped: Literal["stop", "turn"] = "stop"
+    # a waypoint behind the robot while the intent lies within +-behind_waypoint_deg of
+    # straight ahead: "path" drives the free BEV path toward the intent (the default: SR +6.1
+    # [+4.0, +8.3], SPL +4.8 [+2.9, +6.7] paired over 720 fresh validation episodes),
+    # "rotate" turns on the spot toward the waypoint (the paper's refinement)
+    behind_waypoint: BehindWaypoint = BEHIND_WAYPOINT
+    behind_waypoint_deg: float = Field(90.0, ge=0, le=180)
     path_reach: float = Field(3.0, gt=0)  # its target: this far along the waypoint's direction
     # the fallback's target: along the intent where one is valid (else the waypoint's
     # direction), or always along the waypoint's direction

@@ -83,6 +83,8 @@ class SafetyLogic(Logic):
             search_step_deg=cfg.search_step_deg,
             path_fallback=cfg.path_fallback,
             trapped=cfg.trapped,
+            behind=cfg.behind_waypoint,
+            behind_deg=cfg.behind_waypoint_deg,
             path=PathParams(reach=cfg.path_reach),
         )
         self.limits = Limits(

@@ -16,7 +16,12 @@ before step 4 ("stuck", the service's default) or before step 3 ("blocked"): it 
 opening beside a door jamb that no straight direction near the waypoint reaches. These
 parameters' own default, "off", is the paper's refinement alone.
 Waypoints with x <= 0 ask for no forward motion (the control law gives v = 0); they pass
-unchanged because rotating in place cannot hit anything.
+unchanged because rotating in place cannot hit anything. Optionally (`behind="path"`, the
+safety service's default), a waypoint behind the robot (x < 0) while the intent still lies
+within +-`behind_deg` of straight ahead is replaced by the free path toward the intent: a
+controller whose waypoint flips behind the robot each time it turns toward it otherwise
+drives back and forth over the same metre. A waypoint square to the side (x = 0: the
+controller's heading search) always turns on the spot.
 """
 
 from __future__ import annotations
@@ -44,6 +49,10 @@ class RefineParams:
     # toward the aim ("turn"; a round base turns within its own footprint, and the turn
     # shows the camera what lies beside it)
     trapped: Literal["stop", "turn"] = "stop"
+    # a waypoint behind the robot: "rotate" toward it, or "path": the free path toward the
+    # intent where that lies within +-behind_deg of straight ahead (else rotate)
+    behind: Literal["rotate", "path"] = "rotate"
+    behind_deg: float = 90.0
     path: PathParams = field(default_factory=PathParams)
     lookahead: float = 1.0  # on a path: steer at the farthest point this far along it, in sight
 
@@ -107,6 +116,14 @@ def refine_waypoint(
     if not (math.isfinite(x) and math.isfinite(y)):
         raise ValueError(f"waypoint {waypoint}: must be finite")
     if x <= 0.0:
+        if (
+            p.behind == "path"
+            and x < 0.0
+            and toward is not None
+            and abs(toward) <= math.radians(p.behind_deg)
+            and (found := follow_path(bev, toward, p, "behind_path")) is not None
+        ):
+            return found
         return Refinement(waypoint, False, False, False, "rotate")
     dist, theta = math.hypot(x, y), math.atan2(y, x)
     along = float(free_distance(bev, np.array([theta]), dist)[0])

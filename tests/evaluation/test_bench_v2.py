@@ -38,6 +38,8 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
     assert "escape" not in rows[0] and rows[1]["escape"] is True
     assert "escape_toward" not in rows[0] and rows[1]["escape_toward"] == "path"
     assert "escape_memory_s" not in rows[0] and rows[1]["escape_memory_s"] == 20.0
+    # and a waypoint behind with the intent ahead drives the free path toward the intent
+    assert "behind_waypoint" not in rows[0] and rows[1]["behind_waypoint"] == "path"
     paper = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=15, path_fallback="off")
     for m in ("robohop", "intentreact"):  # the paper's refinement alone names none
         assert "path_fallback" not in run_job(Job("main", m, SEED, "imitate"), paper)
@@ -137,6 +139,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
             "escape": True,
             "escape_toward": "path",
             "escape_memory_s": 20.0,
+            "behind_waypoint": "path",
             **regime,
         },
         {"key": "e", "method": "retired", "error": "x", **regime},  # unknown: not judged
@@ -148,6 +151,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
         done_keys(results, blocked)
     paper = tmp_path / "paper.jsonl"  # the paper's refinement alone: rows name no fallback
     row = {"key": "p", "method": "intentreact", "escape": True, "escape_toward": "path"}
+    row["behind_waypoint"] = "path"
     paper.write_text(json.dumps(row | {"escape_memory_s": 20.0, **regime}) + "\n")
     with pytest.raises(SystemExit, match="path fallback 'off'.*this run uses 'stuck'"):
         done_keys(paper, BenchOptions(out_dir=tmp_path, scene_version=2))
@@ -156,7 +160,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match="rows made with the spin escape.*--escape"):
         done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2, escape=False))
     older = tmp_path / "older.jsonl"
-    refined = {"path_fallback": "stuck", **regime}
+    refined = {"path_fallback": "stuck", "behind_waypoint": "path", **regime}
     older.write_text(json.dumps({"key": "o", "method": "intentreact", **refined}) + "\n")
     with pytest.raises(SystemExit, match="made without the spin escape.*--no-escape"):
         done_keys(older, BenchOptions(out_dir=tmp_path, scene_version=2))
@@ -185,6 +189,21 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
         done_keys(results, no_memory)
     with pytest.raises(ValueError, match="escape_memory_s=-1"):
         BenchOptions(out_dir=tmp_path, escape_memory_s=-1)
+    # rows that turned on the spot toward a waypoint behind (they name no behind_waypoint)
+    # are another regime than rows that drove the free path toward the intent
+    rotated = tmp_path / "rotated.jsonl"
+    row = {"key": "r", "method": "intentreact", "escape": True, "escape_toward": "path"}
+    rotated.write_text(json.dumps(row | {"path_fallback": "stuck", "escape_memory_s": 20.0}))
+    with pytest.raises(SystemExit, match="behind_waypoint='rotate'; this run uses 'path'"):
+        done_keys(rotated, BenchOptions(out_dir=tmp_path))
+    turning = BenchOptions(out_dir=tmp_path, behind_waypoint="rotate")
+    assert done_keys(rotated, turning) == {"r"}
+    with pytest.raises(SystemExit, match="behind_waypoint='path'; this run uses 'rotate'"):
+        done_keys(
+            results, BenchOptions(out_dir=tmp_path, scene_version=2, behind_waypoint="rotate")
+        )
+    with pytest.raises(ValueError, match="behind_waypoint='reverse'"):
+        BenchOptions(out_dir=tmp_path, behind_waypoint="reverse")
     # and the setting reaches the safety service's config
     from evaluation import methods
     from evaluation.stack import StackOptions, service_configs
@@ -197,7 +216,11 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions())
     assert cfgs["safety"].path_fallback == "stuck" and cfgs["safety"].path_toward == "intent"
     assert cfgs["safety"].escape_turns == 1.0 and cfgs["safety"].escape_toward == "path"
-    assert cfgs["safety"].escape_memory_s == 20.0
+    assert cfgs["safety"].escape_memory_s == 20.0 and cfgs["safety"].behind_waypoint == "path"
+    cfgs = service_configs(
+        methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions(behind_waypoint="rotate")
+    )
+    assert cfgs["safety"].behind_waypoint == "rotate"
     forget = StackOptions(escape_memory_s=0.0)
     cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, forget)
     assert cfgs["safety"].escape_memory_s == 0.0
@@ -390,3 +413,16 @@ def test_another_realization_draws_other_trajectories_and_is_never_mixed(
     for bad in (-1, 1.5):
         with pytest.raises(ValueError, match=f"realization={bad}"):
             BenchOptions(out_dir=tmp_path, realization=bad)
+
+
+def test_the_methods_that_read_an_intent_are_the_ones_whose_weights_are_conditioned_on_it():
+    """`Method.intent` decides which rows name the safety layer's handling of a waypoint behind
+    (it acts on the intent): it must match what each network's weights read."""
+    from evaluation.methods import METHODS
+    from services.controller.model import load_checkpoint
+
+    for m in METHODS.values():
+        if m.controller == "network":
+            conditioning = load_checkpoint(m.weights_for(2)).config.conditioning
+            assert m.intent == (conditioning != "none"), (m.name, conditioning)
+    assert not METHODS["tango+bev"].intent and METHODS["expert+bev"].intent

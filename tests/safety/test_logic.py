@@ -42,6 +42,10 @@ def only_cmd(out) -> VelocityCommand:
     return out[0][1]
 
 
+# the controller's waypoint behind the robot turns it on the spot even with the intent ahead
+TURN = {"behind_waypoint": "rotate"}
+
+
 def test_free_waypoint_drives_with_raw_waypoint_unchanged() -> None:
     logic = SafetyLogic(SafetyConfig(smoothing=1.0))
     assert logic.handle(keys.FRAME, camera([], 1, 100.0), 100.0) == []
@@ -182,7 +186,7 @@ def test_turn_kept_on_the_spot_ends_after_one_full_turn() -> None:
     # The first waypoint is behind-left, every later one behind-right: the robot keeps its
     # first turn (left) on the spot, but after a full turn of 2 pi the side is chosen
     # afresh, so a kept turn can never become an endless spin.
-    logic = SafetyLogic(SafetyConfig(smoothing=1.0))
+    logic = SafetyLogic(SafetyConfig(smoothing=1.0, **TURN))
     ws, dt = [], 0.25
     for i in range(40):
         t = i * dt
@@ -228,6 +232,20 @@ def test_teleop_goes_through_the_limits_the_arc_check_and_the_watchdog() -> None
     assert only_cmd(logic.tick(0.9)).stopped  # the operator went quiet: stop
 
 
+def test_waypoint_behind_with_the_intent_ahead_drives_toward_the_intent() -> None:
+    """By default a waypoint behind the robot with the intent ahead is not turned to: the
+    robot drives the free path toward the intent; with the intent behind it turns on the
+    spot, as with behind_waypoint="rotate" whatever the intent."""
+    logic = SafetyLogic(SafetyConfig())
+    cmds = spin(logic, [], 12)
+    assert {c.reason.split("+")[0] for c in cmds} == {"behind_path"}
+    assert sum(0.25 * c.v for c in cmds) > 0.5 and cmds[-1].refined_waypoint[0] > 0.0
+    back = spin(SafetyLogic(SafetyConfig()), [], 12, intent=(-1.0, -0.2))
+    assert {c.reason for c in back} == {"rotate"} and all(c.v == 0.0 for c in back)
+    turning = spin(SafetyLogic(SafetyConfig(**TURN)), [], 12)
+    assert {c.reason for c in turning} == {"rotate"}
+
+
 def spin(
     logic: SafetyLogic,
     boxes: list[Box],
@@ -251,7 +269,7 @@ def test_a_full_turn_on_the_spot_without_progress_triggers_the_escape() -> None:
     drives escape_m toward the most open direction in view, then the controller's waypoints
     are followed again; with escape_turns = 0 it keeps turning."""
     side = [Box(0.3, 3.0, -3.0, -0.6)]  # the right side blocked, ahead and left open
-    cmds = spin(SafetyLogic(SafetyConfig()), side, 60)
+    cmds = spin(SafetyLogic(SafetyConfig(**TURN)), side, 60)
     reasons = [c.reason.split("+")[0] for c in cmds]
     first = reasons.index("escape")
     assert 25 <= first <= 30 and set(reasons[:first]) == {"rotate"}
@@ -260,7 +278,7 @@ def test_a_full_turn_on_the_spot_without_progress_triggers_the_escape() -> None:
     assert 0.9 <= driven <= 1.2  # escape_m = 1 m, then back to the controller's waypoints
     assert all(c.refined_waypoint[1] >= -0.6 for c in escape)  # never into the blocked side
     assert reasons[-1] == "rotate"
-    never = spin(SafetyLogic(SafetyConfig(escape_turns=0.0)), side, 60)
+    never = spin(SafetyLogic(SafetyConfig(escape_turns=0.0, **TURN)), side, 60)
     assert {c.reason for c in never} == {"rotate"}
 
 
@@ -269,7 +287,7 @@ def test_the_escape_heads_where_it_is_told(toward: str, side: float) -> None:
     """Everything in view is open and the intent points 40 deg left: the most open direction
     is the first from the right, the other two head the intent's way."""
     intent = (float(np.cos(np.radians(40.0))), float(np.sin(np.radians(40.0))))
-    cmds = spin(SafetyLogic(SafetyConfig(escape_toward=toward)), [], 40, intent=intent)
+    cmds = spin(SafetyLogic(SafetyConfig(escape_toward=toward, **TURN)), [], 40, intent=intent)
     escape = [c for c in cmds if c.reason.startswith("escape")]
     assert escape, [c.reason for c in cmds]
     first = escape[0].refined_waypoint
@@ -282,7 +300,7 @@ def test_the_escape_heads_where_it_is_told(toward: str, side: float) -> None:
 @pytest.mark.parametrize("toward", ["open", "intent", "path"])
 def test_no_escape_where_nothing_is_open(toward: str) -> None:
     wall = [Box(0.3, 0.4, -5.0, 5.0)]  # a wall across the view, 0.3 m ahead
-    cmds = spin(SafetyLogic(SafetyConfig(escape_toward=toward)), wall, 40)
+    cmds = spin(SafetyLogic(SafetyConfig(escape_toward=toward, **TURN)), wall, 40)
     assert not any(c.reason.startswith("escape") for c in cmds)
     assert all(c.v == 0.0 for c in cmds)
 
@@ -291,7 +309,7 @@ def test_no_escape_where_nothing_is_open(toward: str) -> None:
 def test_the_path_escape_plans_over_the_floor_it_saw_before(memory_s: float) -> None:
     """The robot saw open floor to its left, then faces a wall 0.3 m ahead with the intent to
     the left: nothing in view is open, so only the floor memory lets the escape head left."""
-    logic = SafetyLogic(SafetyConfig(escape_memory_s=memory_s))
+    logic = SafetyLogic(SafetyConfig(escape_memory_s=memory_s, **TURN))
     facing_left = camera([], 0, 0.0).model_copy(update={"pose": (0.0, 0.0, np.pi / 2)})
     logic.handle(keys.FRAME, facing_left, 0.0)
     wall = [Box(0.3, 0.4, -5.0, 5.0)]

@@ -81,6 +81,26 @@ def test_waypoint_behind_needs_no_translation() -> None:
     assert res.reason == "rotate" and not res.refined
 
 
+def test_waypoint_behind_with_the_intent_ahead_drives_the_path_toward_the_intent() -> None:
+    """behind="path": a waypoint behind the robot while the intent lies ahead is replaced by
+    the free path toward the intent (around the post in front, never into it); the intent
+    behind, a waypoint square to the side (the heading search) or no intent at all still turn
+    on the spot, and so does the paper's refinement (the parameters' default)."""
+    bev = bev_of([Box(0.5, 0.9, -0.3, 0.3)])  # a post ahead, open on both sides
+    behind = RefineParams(behind="path")
+    res = refine_waypoint(bev, (-0.5, 0.4), behind, toward=math.radians(10.0))
+    assert res.refined and res.reason == "behind_path" and not res.stopped
+    x, y = res.waypoint
+    assert x > 0.0  # forward, round the post
+    assert free_distance(bev, np.array([math.atan2(y, x)]), math.hypot(x, y))[0] > 0.0
+    for waypoint, toward in (((-0.5, 0.4), math.radians(150.0)), ((0.0, 0.5), 0.0)):
+        assert refine_waypoint(bev, waypoint, behind, toward=toward).reason == "rotate"
+    assert refine_waypoint(bev, (-0.5, 0.4), behind, toward=None).reason == "rotate"
+    assert refine_waypoint(bev, (-0.5, 0.4), toward=0.0).reason == "rotate"
+    walled = bev_of([Box(0.3, 0.8, -5.0, 5.0)])  # nothing ahead to drive to: turn as before
+    assert refine_waypoint(walled, (-0.5, 0.4), behind, toward=0.0).reason == "rotate"
+
+
 def test_no_open_direction_stops() -> None:
     bev = bev_of([])
     bev.blocked[:] = True
