@@ -46,8 +46,8 @@ def default_behind_waypoint(perception: str, place: str) -> str:
     """What the refinement does with a waypoint behind the robot while the intent lies ahead,
     unless told: the safety layer's default (drive the free path toward the intent) with GT
     perception, where it was chosen on validation scenes (results/validation/README.md);
-    "rotate" (turn on the spot toward the waypoint, as before) with estimated perception,
-    where it has not been measured on that mode's validation scenes."""
+    "rotate" (turn on the spot toward the waypoint, as before) with estimated perception: with
+    GT-PR it read SR -1.4 [-6.9, +4.9], SPL -0.9 over 900-935; VLAD-PR is not measured yet."""
     return BEHIND_WAYPOINT if perception == "gt" else "rotate"
 
 
@@ -527,65 +527,50 @@ def _same_environment(results: Path, row: dict, opts: BenchOptions) -> None:
         )
 
 
+# The refinement settings a method's rows must share with the run that resumes them, as
+# `_method_regime` writes them (a method that does not refine names none; the spin escape's
+# heading and memory only where it escapes): what a user reads, the row's field, its value in
+# rows that lack it (made before it existed, or at the value that is not written), the option.
+_REFINE_FIELDS: tuple[tuple[str, str, object, str], ...] = (
+    ("path fallback", "path_fallback", "off", "--path-fallback"),
+    ("trapped", "trapped", "stop", "--trapped"),
+    ("behind waypoint", "behind_waypoint", "rotate", "--behind-waypoint"),
+    ("spin escape", "escape", False, "--escape"),
+    ("escape heading", "escape_toward", "open", "--escape-toward"),
+    ("escape memory", "escape_memory_s", 0.0, "--escape-memory"),
+)
+
+
 def _same_refinement(results: Path, row: dict, opts: BenchOptions) -> None:
-    """Rows of a method that refines must share this run's path fallback and spin escape (the
-    others do not depend on them); rows made before the escape existed ran without it."""
+    """A row's refinement settings (`_REFINE_FIELDS`) and weights must be this run's."""
     try:
         method = method_registry.get(row.get("method", ""))
     except ValueError:
         return  # an error row, or a method this version no longer has
-    refines = method.refine
-    theirs = row.get("path_fallback", "off")
-    if refines and theirs != opts.path_fallback:
-        raise SystemExit(
-            f"{results} holds {row['method']} rows refined with path fallback {theirs!r}; "
-            f"this run uses {opts.path_fallback!r}: use another --out (or --path-fallback {theirs})"
-        )
-    trapped = row.get("trapped", "stop")
-    if refines and trapped != opts.trapped:
-        raise SystemExit(
-            f"{results} holds {row['method']} rows made with trapped={trapped!r}; this run "
-            f"uses {opts.trapped!r}: use another --out (or --trapped {trapped})"
-        )
-    behind = row.get("behind_waypoint", "rotate")  # only where an intent reaches the safety layer
-    if refines and method.intent and behind != opts.behind_waypoint:
-        raise SystemExit(
-            f"{results} holds {row['method']} rows made with behind_waypoint={behind!r}; this "
-            f"run uses {opts.behind_waypoint!r}: use another --out (or --behind-waypoint {behind})"
-        )
-    escaped = bool(row.get("escape", False))
-    if refines and escaped != opts.escape:
-        flag = "--escape" if escaped else "--no-escape"
-        raise SystemExit(
-            f"{results} holds {row['method']} rows made {'with' if escaped else 'without'} the "
-            f"spin escape; this run is {'with' if opts.escape else 'without'} it: use another "
-            f"--out (or {flag})"
-        )
-    ours = opts.weights(method)
-    theirs_w = row.get("weights")
-    if theirs_w is not None and ours is not None and theirs_w != _weights_name(ours):
+
+    def made(label: str, value: object) -> str:
+        if isinstance(value, bool):
+            return f"{'with' if value else 'without'} the {label}"
+        return f"with {label} {value!r}"
+
+    ours = _method_regime(opts, method)
+    for label, field, default, option in _REFINE_FIELDS:
+        theirs, mine = row.get(field, default), ours.get(field, default)
+        if theirs != mine:
+            hint = (
+                (option if theirs else f"--no-{option[2:]}")
+                if isinstance(theirs, bool)
+                else f"{option} {theirs}"
+            )
+            raise SystemExit(
+                f"{results} holds {row['method']} rows made {made(label, theirs)}, this run "
+                f"{made(label, mine)}: use another --out (or {hint})"
+            )
+    mine_w, theirs_w = opts.weights(method), row.get("weights")
+    if theirs_w is not None and mine_w is not None and theirs_w != _weights_name(mine_w):
         raise SystemExit(
             f"{results} holds {row['method']} rows of the weights {theirs_w}; this run's are "
-            f"{_weights_name(ours)}: use another --out"
-        )
-    toward = row.get("escape_toward", "open")
-    if refines and escaped and opts.escape and toward != opts.escape_toward:
-        raise SystemExit(
-            f"{results} holds {row['method']} rows whose spin escape heads {toward!r}; this "
-            f"run's heads {opts.escape_toward!r}: use another --out (or --escape-toward {toward})"
-        )
-    memory = row.get("escape_memory_s", 0.0)
-    ours_memory = _regime(opts, method).get("escape_memory_s", 0.0)  # as this run's rows say
-    if (
-        refines
-        and escaped
-        and opts.escape
-        and toward == opts.escape_toward
-        and memory != ours_memory
-    ):
-        raise SystemExit(
-            f"{results} holds {row['method']} rows whose path escape remembers {memory} s of "
-            f"floor; this run's {ours_memory} s: use another --out (or --escape-memory {memory})"
+            f"{_weights_name(mine_w)}: use another --out"
         )
 
 

@@ -147,33 +147,48 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     results.write_text("".join(json.dumps(r) + "\n" for r in rows))
     assert done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2)) == {"t", "i", "e"}
     blocked = BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="blocked")
-    with pytest.raises(SystemExit, match="path fallback 'stuck'.*this run uses 'blocked'"):
+    with pytest.raises(
+        SystemExit, match="with path fallback 'stuck', this run with path fallback 'blocked'"
+    ):
         done_keys(results, blocked)
     paper = tmp_path / "paper.jsonl"  # the paper's refinement alone: rows name no fallback
     row = {"key": "p", "method": "intentreact", "escape": True, "escape_toward": "path"}
     row["behind_waypoint"] = "path"
     paper.write_text(json.dumps(row | {"escape_memory_s": 20.0, **regime}) + "\n")
-    with pytest.raises(SystemExit, match="path fallback 'off'.*this run uses 'stuck'"):
+    with pytest.raises(
+        SystemExit, match="with path fallback 'off', this run with path fallback 'stuck'"
+    ):
         done_keys(paper, BenchOptions(out_dir=tmp_path, scene_version=2))
     assert done_keys(paper, BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="off"))
     # rows made before the spin escape (no "escape") are never mixed with rows made with it
-    with pytest.raises(SystemExit, match="rows made with the spin escape.*--escape"):
+    with pytest.raises(
+        SystemExit,
+        match="rows made with the spin escape, this run without the spin escape.*--escape\\)",
+    ):
         done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2, escape=False))
     older = tmp_path / "older.jsonl"
     refined = {"path_fallback": "stuck", "behind_waypoint": "path", **regime}
     older.write_text(json.dumps({"key": "o", "method": "intentreact", **refined}) + "\n")
-    with pytest.raises(SystemExit, match="made without the spin escape.*--no-escape"):
+    with pytest.raises(
+        SystemExit,
+        match="made without the spin escape, this run with the spin escape.*--no-escape\\)",
+    ):
         done_keys(older, BenchOptions(out_dir=tmp_path, scene_version=2))
     assert done_keys(older, BenchOptions(out_dir=tmp_path, scene_version=2, escape=False)) == {"o"}
     # rows of an escape that headed elsewhere (the first one, toward the most open direction,
     # named no direction) are another regime too
     first = tmp_path / "first.jsonl"
     first.write_text(json.dumps({"key": "f", "method": "intentreact", "escape": True, **refined}))
-    with pytest.raises(SystemExit, match="heads 'open'; this run's heads 'path'.*--escape-toward"):
+    with pytest.raises(
+        SystemExit,
+        match="escape heading 'open', this run with escape heading 'path'.*--escape-toward open",
+    ):
         done_keys(first, BenchOptions(out_dir=tmp_path, scene_version=2))
     opened = BenchOptions(out_dir=tmp_path, scene_version=2, escape_toward="open")
     assert done_keys(first, opened) == {"f"}
-    with pytest.raises(SystemExit, match="heads 'path'; this run's heads 'open'"):
+    with pytest.raises(
+        SystemExit, match="escape heading 'path', this run with escape heading 'open'"
+    ):
         done_keys(results, opened)
     with pytest.raises(ValueError, match="escape_toward='west'"):
         BenchOptions(out_dir=tmp_path, escape_toward="west")
@@ -181,11 +196,13 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     forgetful = tmp_path / "forgetful.jsonl"
     row = {"key": "m", "method": "intentreact", "escape": True, "escape_toward": "path", **refined}
     forgetful.write_text(json.dumps(row) + "\n")
-    with pytest.raises(SystemExit, match="remembers 0.0 s of floor; this run's 20.0 s"):
+    with pytest.raises(
+        SystemExit, match="escape memory 0.0, this run with escape memory 20.0.*--escape-memory 0.0"
+    ):
         done_keys(forgetful, BenchOptions(out_dir=tmp_path, scene_version=2))
     no_memory = BenchOptions(out_dir=tmp_path, scene_version=2, escape_memory_s=0.0)
     assert done_keys(forgetful, no_memory) == {"m"}
-    with pytest.raises(SystemExit, match="remembers 20.0 s of floor; this run's 0.0 s"):
+    with pytest.raises(SystemExit, match="escape memory 20.0, this run with escape memory 0.0"):
         done_keys(results, no_memory)
     with pytest.raises(ValueError, match="escape_memory_s=-1"):
         BenchOptions(out_dir=tmp_path, escape_memory_s=-1)
@@ -194,11 +211,15 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     rotated = tmp_path / "rotated.jsonl"
     row = {"key": "r", "method": "intentreact", "escape": True, "escape_toward": "path"}
     rotated.write_text(json.dumps(row | {"path_fallback": "stuck", "escape_memory_s": 20.0}))
-    with pytest.raises(SystemExit, match="behind_waypoint='rotate'; this run uses 'path'"):
+    with pytest.raises(
+        SystemExit, match="behind waypoint 'rotate', this run with behind waypoint 'path'"
+    ):
         done_keys(rotated, BenchOptions(out_dir=tmp_path))
     turning = BenchOptions(out_dir=tmp_path, behind_waypoint="rotate")
     assert done_keys(rotated, turning) == {"r"}
-    with pytest.raises(SystemExit, match="behind_waypoint='path'; this run uses 'rotate'"):
+    with pytest.raises(
+        SystemExit, match="behind waypoint 'path', this run with behind waypoint 'rotate'"
+    ):
         done_keys(
             results, BenchOptions(out_dir=tmp_path, scene_version=2, behind_waypoint="rotate")
         )

@@ -119,7 +119,7 @@ def test_each_perception_regime_has_its_own_fallback_default(tmp_path, monkeypat
     CliRunner().invoke(build_app(), [*args, "--place", "gt"])
     CliRunner().invoke(build_app(), [*args, "--place", "gt", "--path-fallback", "stuck"])
     CliRunner().invoke(build_app(), [*args, "--behind-waypoint", "path"])
-    assert [o.path_fallback for o in seen] == ["off", "stuck", "stuck"]
+    assert [o.path_fallback for o in seen] == ["off", "stuck", "off"]
     assert [o.behind_waypoint for o in seen] == ["rotate", "rotate", "path"]
 
 
