@@ -23,8 +23,9 @@ from shared.conventions import parse_seeds  # noqa: E402
 
 IGNORED = ("wall_s", "same_run_as")  # a shared run's row names the row it repeats
 # the committed reference rows were made with the paper's refinement alone: before the safety
-# layer's spin escape and its free-path fallback existed
-COMMITTED = {"escape": False, "path_fallback": "off"}
+# layer's spin escape, its free-path fallback and its path toward the intent where the
+# waypoint lies behind existed
+COMMITTED = {"escape": False, "path_fallback": "off", "behind_waypoint": "rotate"}
 
 
 def rows_by_key(path: Path, seeds: set[int]) -> dict[str, dict]:
