@@ -44,11 +44,12 @@ def default_path_fallback(perception: str, place: str) -> str:
 
 def default_behind_waypoint(perception: str, place: str) -> str:
     """What the refinement does with a waypoint behind the robot while the intent lies ahead,
-    unless told: the safety layer's default (drive the free path toward the intent) with GT
-    perception, where it was chosen on validation scenes (results/validation/README.md);
-    "rotate" (turn on the spot toward the waypoint, as before) with estimated perception: with
-    GT-PR it read SR -1.4 [-6.9, +4.9], SPL -0.9 over 900-935; VLAD-PR is not measured yet."""
-    return BEHIND_WAYPOINT if perception == "gt" else "rotate"
+    unless told: "rotate" (turn on the spot toward the waypoint, as before) with estimated
+    perception and GT-PR, the safety layer's default (drive the free path toward the intent)
+    else. Chosen on each regime's validation scenes (results/validation/README.md): GT
+    perception SR +6.1 [+4.0, +8.3], SPL +4.8 [+2.9, +6.7]; VLAD-PR SR +8.3 [+1.4, +15.3],
+    SPL +5.1 [+0.1, +10.4]; GT-PR SR -1.4 [-6.9, +4.9], SPL -0.9 [-5.6, +4.1]."""
+    return "rotate" if (perception, place) == ("estimated", "gt") else BEHIND_WAYPOINT
 
 
 @dataclass(frozen=True)

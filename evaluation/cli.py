@@ -101,7 +101,7 @@ def bench(
         help="a waypoint behind the robot while the intent lies within 90 deg of straight "
         "ahead (IR_SAFETY_BEHIND_WAYPOINT): path (drive the free BEV path toward the intent) "
         "or rotate (turn on the spot toward the waypoint, the paper's refinement); default: "
-        f"{BEHIND_WAYPOINT} with GT perception, rotate with --perception estimated",
+        f"rotate with --perception estimated --place gt, {BEHIND_WAYPOINT} otherwise",
     ),
     escape: bool = typer.Option(
         True,

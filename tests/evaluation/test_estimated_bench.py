@@ -65,7 +65,8 @@ def test_estimated_episodes_drive_on_estimated_maps(
     assert row.get("track") == ("odometry" if place == "vlad" else None)  # GT-PR: the paper's
     # GT-PR runs the paper's refinement alone by default, VLAD-PR the free-path fallback
     assert row.get("path_fallback") == ("stuck" if place == "vlad" else None)
-    assert "behind_waypoint" not in row  # turns toward a waypoint behind, as measured
+    # GT-PR turns toward a waypoint behind, VLAD-PR drives the path toward the intent
+    assert row.get("behind_waypoint") == ("path" if place == "vlad" else None)
     assert row["steps"] == 40 or row["success"], row
     assert row["travelled"] > 0.5, row  # it drove
     kind = ("" if association == "features" else f"{association}-") + ("back3-" * back_views)
@@ -87,10 +88,10 @@ def test_each_perception_regime_has_its_own_fallback_default(tmp_path, monkeypat
     assert BenchOptions(**est, place="vlad").path_fallback == "stuck"
     assert BenchOptions(out_dir=tmp_path, scene_version=2).path_fallback == "stuck"
     assert BenchOptions(**est, place="gt", path_fallback="stuck").path_fallback == "stuck"
-    # a waypoint behind with the intent ahead: the free path with GT perception only
+    # a waypoint behind with the intent ahead: the free path except with GT-PR
     assert BenchOptions(out_dir=tmp_path, scene_version=2).behind_waypoint == "path"
-    for place in ("gt", "vlad"):
-        assert BenchOptions(**est, place=place).behind_waypoint == "rotate"
+    assert BenchOptions(**est, place="vlad").behind_waypoint == "path"
+    assert BenchOptions(**est, place="gt").behind_waypoint == "rotate"
     assert BenchOptions(**est, behind_waypoint="path").behind_waypoint == "path"
     # GT-PR rows made with the fallback are refused by a default GT-PR run, and vice versa
     results = tmp_path / "results.jsonl"
