@@ -33,23 +33,18 @@ from services.sim.base_error import MAX_SIGMA
 log = logging.getLogger("intentreact.bench")
 
 
-def default_path_fallback(perception: str, place: str) -> str:
-    """The free-path fallback a run uses unless told: "off" with estimated perception and
-    GT-PR, the safety layer's default else. Chosen on each regime's validation scenes
-    (results/validation/README.md): with GT-PR it cost SR -3.5 [-9.0, +2.1], SPL -1.7
-    [-6.2, +2.9] over 900-935 (Imitate SR -11.1 [-22.2, -2.8]); with VLAD-PR it read SR +0.0,
-    SPL +2.0, with GT perception SPL +2.6 [+0.8, +4.4]."""
-    return "off" if (perception, place) == ("estimated", "gt") else PATH_FALLBACK
-
-
-def default_behind_waypoint(perception: str, place: str) -> str:
-    """What the refinement does with a waypoint behind the robot while the intent lies ahead,
-    unless told: "rotate" (turn on the spot toward the waypoint, as before) with estimated
-    perception and GT-PR, the safety layer's default (drive the free path toward the intent)
-    else. Chosen on each regime's validation scenes (results/validation/README.md): GT
-    perception SR +6.1 [+4.0, +8.3], SPL +4.8 [+2.9, +6.7]; VLAD-PR SR +8.3 [+1.4, +15.3],
-    SPL +5.1 [+0.1, +10.4]; GT-PR SR -1.4 [-6.9, +4.9], SPL -0.9 [-5.6, +4.1]."""
-    return "rotate" if (perception, place) == ("estimated", "gt") else BEHIND_WAYPOINT
+def refinement_defaults(perception: str, place: str) -> dict[str, str]:
+    """The refinement settings a run uses unless told: with estimated perception and GT-PR
+    the paper's refinement alone (no free-path fallback, a turn toward a waypoint behind), the
+    safety layer's defaults else. Chosen on each regime's validation scenes
+    (results/validation/README.md). The free-path fallback: with GT-PR SR -3.5 [-9.0, +2.1],
+    SPL -1.7 [-6.2, +2.9] over 900-935 (Imitate SR -11.1 [-22.2, -2.8]); VLAD-PR SR +0.0, SPL
+    +2.0; GT perception SPL +2.6 [+0.8, +4.4]. The free path toward the intent where the
+    waypoint lies behind: GT-PR SR -1.4 [-6.9, +4.9], SPL -0.9 [-5.6, +4.1]; VLAD-PR SR +8.3
+    [+1.4, +15.3], SPL +5.1 [+0.1, +10.4]; GT perception SR +6.1 [+4.0, +8.3], SPL +4.8."""
+    if (perception, place) == ("estimated", "gt"):
+        return {"path_fallback": "off", "behind_waypoint": "rotate"}
+    return {"path_fallback": PATH_FALLBACK, "behind_waypoint": BEHIND_WAYPOINT}
 
 
 @dataclass(frozen=True)
@@ -78,13 +73,13 @@ class BenchOptions:
     # ("gate": true in rows; rows made without it lack it)
     gate: bool = GATE
     # the refinement's free-path fallback (methods that refine); "off": the paper's alone;
-    # None: the perception regime's own (`default_path_fallback`)
+    # None: the perception regime's own (`refinement_defaults`)
     path_fallback: str | None = None
     # the refinement with nothing free in any direction: "stop" (rows lack it) or "turn"
     trapped: str = "stop"
     # a waypoint behind the robot with the intent ahead: "path" (the free path toward the
     # intent; rows say so) or "rotate" (on the spot toward the waypoint; rows lack it);
-    # None: the perception regime's own (`default_behind_waypoint`)
+    # None: the perception regime's own (`refinement_defaults`)
     behind_waypoint: str | None = None
     escape: bool = True  # the safety layer's spin escape; rows made without it lack "escape"
     # where the escape heads; rows of the most open direction (the first escape) lack it
@@ -103,14 +98,11 @@ class BenchOptions:
     realization: int = 0
 
     def __post_init__(self) -> None:
-        if self.path_fallback is None:
-            fallback = default_path_fallback(self.perception, self.place)
-            object.__setattr__(self, "path_fallback", fallback)
+        for field_name, value in refinement_defaults(self.perception, self.place).items():
+            if getattr(self, field_name) is None:
+                object.__setattr__(self, field_name, value)
         if self.path_fallback not in ("off", "stuck", "blocked"):
             raise ValueError(f"path_fallback={self.path_fallback!r}: choose off, stuck or blocked")
-        if self.behind_waypoint is None:
-            behind = default_behind_waypoint(self.perception, self.place)
-            object.__setattr__(self, "behind_waypoint", behind)
         if self.behind_waypoint not in get_args(BehindWaypoint):
             raise ValueError(
                 f"behind_waypoint={self.behind_waypoint!r}: choose "
