@@ -41,10 +41,15 @@ def refinement_defaults(perception: str, place: str) -> dict[str, str]:
     SPL -1.7 [-6.2, +2.9] over 900-935 (Imitate SR -11.1 [-22.2, -2.8]); VLAD-PR SR +0.0, SPL
     +2.0; GT perception SPL +2.6 [+0.8, +4.4]. The free path toward the intent where the
     waypoint lies behind: GT-PR SR -1.4 [-6.9, +4.9], SPL -0.9 [-5.6, +4.1]; VLAD-PR SR +8.3
-    [+1.4, +15.3], SPL +5.1 [+0.1, +10.4]; GT perception SR +6.1 [+4.0, +8.3], SPL +4.8."""
+    [+1.4, +15.3], SPL +5.1 [+0.1, +10.4]; GT perception SR +6.1 [+4.0, +8.3], SPL +4.8.
+    The spin escape's wait for an open view (a fix: the escape gave up facing a wall and came
+    back a full turn later facing it again): with GT perception SR +0.1 [-0.3, +0.6], SPL
+    +0.1 [-0.2, +0.4] over 940-999 x 3 (2 gained, 1 lost); estimated perception was not run
+    with it, so it keeps the escape its tables were made with."""
+    common = {"escape_wait": perception != "estimated"}
     if (perception, place) == ("estimated", "gt"):
-        return {"path_fallback": "off", "behind_waypoint": "rotate"}
-    return {"path_fallback": PATH_FALLBACK, "behind_waypoint": BEHIND_WAYPOINT}
+        return {"path_fallback": "off", "behind_waypoint": "rotate", **common}
+    return {"path_fallback": PATH_FALLBACK, "behind_waypoint": BEHIND_WAYPOINT, **common}
 
 
 @dataclass(frozen=True)
@@ -86,6 +91,10 @@ class BenchOptions:
     escape_toward: str = ESCAPE_TOWARD
     # how long the path escape remembers seen floor; rows made without the memory lack it
     escape_memory_s: float = ESCAPE_MEMORY_S
+    # an escape with nothing open in view waits for an open direction (rows say so) or
+    # gives up until the next full turn (rows lack it); None: the perception regime's own
+    # (`refinement_defaults`)
+    escape_wait: bool | None = None
     # the networks' weights from here (same file names); None: the shipped weights/v<N>/
     weights_dir: Path | None = None
     # how far the simulated base strays from its commands (relative sigma; rows of 0 lack it)
@@ -293,6 +302,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
         escape=opts.escape,
         escape_toward=opts.escape_toward,
         escape_memory_s=opts.escape_memory_s,
+        escape_wait=opts.escape_wait,
         weights=weights,
     )
     if opts.distributed:
@@ -409,6 +419,8 @@ def _method_regime(opts: BenchOptions, method: method_registry.Method) -> dict:
             out["escape_toward"] = opts.escape_toward
         if opts.escape_toward == "path" and opts.escape_memory_s > 0:
             out["escape_memory_s"] = opts.escape_memory_s
+        if opts.escape_wait:
+            out["escape_wait"] = True
     if env := _environment(opts, method):
         out["env"] = env
     return out
@@ -531,6 +543,7 @@ _REFINE_FIELDS: tuple[tuple[str, str, object, str], ...] = (
     ("spin escape", "escape", False, "--escape"),
     ("escape heading", "escape_toward", "open", "--escape-toward"),
     ("escape memory", "escape_memory_s", 0.0, "--escape-memory"),
+    ("escape's wait for an open view", "escape_wait", False, "--escape-wait"),
 )
 
 

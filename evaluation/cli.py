@@ -119,6 +119,14 @@ def bench(
         help="seconds of seen floor and obstacles the path escape plans over "
         "(IR_SAFETY_ESCAPE_MEMORY_S; 0: only what the current frame shows)",
     ),
+    escape_wait: bool | None = typer.Option(
+        None,
+        "--escape-wait/--no-escape-wait",
+        help="an escape due with nothing open in view waits for an open direction while the "
+        "turn goes on (IR_SAFETY_ESCAPE_WAIT); --no-escape-wait: it gives up until the next "
+        "full turn (the rows made before the wait); default: the wait with GT perception, "
+        "none with --perception estimated",
+    ),
     base_error: float = typer.Option(
         0.0,
         min=0.0,
@@ -189,6 +197,7 @@ def bench(
             escape=escape,
             escape_toward=escape_toward,
             escape_memory_s=escape_memory,
+            escape_wait=escape_wait,
             weights_dir=weights_dir,
             base_error=base_error,
             odometry=odometry,

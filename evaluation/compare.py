@@ -85,6 +85,7 @@ SETTINGS = (
     "escape",
     "escape_toward",
     "escape_memory_s",
+    "escape_wait",
     "weights",
     "env",
 )

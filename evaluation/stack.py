@@ -51,6 +51,7 @@ class StackOptions:
     escape: bool = True  # the safety layer's spin escape (methods that refine)
     escape_toward: str = ESCAPE_TOWARD  # where it heads: open | intent | path
     escape_memory_s: float = ESCAPE_MEMORY_S  # the path escape's floor memory (0: none)
+    escape_wait: bool = True  # an escape with nothing open in view waits for an open one
     weights: Path | None = None  # the network's weights file; None: the method's shipped ones
 
 
@@ -141,6 +142,7 @@ def service_settings(
         "escape_turns": ESCAPE_TURNS if opts.escape else 0.0,
         "escape_toward": opts.escape_toward,
         "escape_memory_s": opts.escape_memory_s,
+        "escape_wait": opts.escape_wait,
     }
     fields = {
         "perception": perception | common,

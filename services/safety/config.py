@@ -88,6 +88,10 @@ class SafetyConfig(ServiceConfig):
     # 0: only what the current frame and the obstacle memory show); the arc the base drives
     # is still checked against the current grid alone
     escape_memory_s: float = Field(ESCAPE_MEMORY_S, ge=0)
+    # an escape due with nothing open in view waits, while the turn goes on, for a direction
+    # that is (false: it gives up until the next full turn, which comes round to the same
+    # heading and the same wall; 3 of 720 validation episodes end otherwise with the wait)
+    escape_wait: bool = True
     # control law (ObjectReact's): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)
     k_v: float = Field(1.0, gt=0)
     k_w: float = Field(1.0, gt=0)

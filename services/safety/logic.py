@@ -313,7 +313,8 @@ class SafetyLogic(Logic):
         Turns and progress are integrated from the last command sent over the time since the
         waypoints it answered (`_last_stamp`, which `_control` moves on after this; a step
         that stopped sent (0, 0), so the interval it leaves uncounted adds nothing).
-        Where no direction is free for `min_distance` the escape ends and `ref` stands."""
+        Where no direction is free for `min_distance`, `ref` stands: before the escape has
+        moved the robot it waits for a free one (the turn goes on), after that it ends."""
         v_prev, w_prev = self._previous
         dt = 0.0 if self._last_stamp is None else max(0.0, wp.stamp - self._last_stamp)
         self._moved += v_prev * dt
@@ -337,7 +338,11 @@ class SafetyLogic(Logic):
         dists = free_distance(self.bev, angles, 2.0)
         k = int(np.argmax(dists))
         if dists[k] < self.refine_params.min_distance:
-            self._escape_left = 0.0
+            # Nothing open in view. Not yet under way: the escape waits while the turn goes
+            # on and starts once something is open (given up here, it came back a full turn
+            # later at the same heading, facing the same wall, for good). Under way: it ends.
+            if self._escape_left < self.cfg.escape_m or not self.cfg.escape_wait:
+                self._escape_left = 0.0
             return ref
         if self.cfg.escape_toward == "intent" and intent is not None:
             room = dists >= min(1.0, float(dists[k]))

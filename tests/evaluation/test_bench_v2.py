@@ -38,6 +38,7 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
     assert "escape" not in rows[0] and rows[1]["escape"] is True
     assert "escape_toward" not in rows[0] and rows[1]["escape_toward"] == "path"
     assert "escape_memory_s" not in rows[0] and rows[1]["escape_memory_s"] == 20.0
+    assert "escape_wait" not in rows[0] and rows[1]["escape_wait"] is True
     # and a waypoint behind with the intent ahead drives the free path toward the intent
     assert "behind_waypoint" not in rows[0] and rows[1]["behind_waypoint"] == "path"
     paper = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=15, path_fallback="off")
@@ -139,6 +140,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
             "escape": True,
             "escape_toward": "path",
             "escape_memory_s": 20.0,
+            "escape_wait": True,
             "behind_waypoint": "path",
             **regime,
         },
@@ -153,6 +155,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
         done_keys(results, blocked)
     paper = tmp_path / "paper.jsonl"  # the paper's refinement alone: rows name no fallback
     row = {"key": "p", "method": "intentreact", "escape": True, "escape_toward": "path"}
+    row["escape_wait"] = True
     row["behind_waypoint"] = "path"
     paper.write_text(json.dumps(row | {"escape_memory_s": 20.0, **regime}) + "\n")
     with pytest.raises(
@@ -178,7 +181,8 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     # rows of an escape that headed elsewhere (the first one, toward the most open direction,
     # named no direction) are another regime too
     first = tmp_path / "first.jsonl"
-    first.write_text(json.dumps({"key": "f", "method": "intentreact", "escape": True, **refined}))
+    waits = {"escape": True, "escape_wait": True}
+    first.write_text(json.dumps({"key": "f", "method": "intentreact", **waits, **refined}))
     with pytest.raises(
         SystemExit,
         match="escape heading 'open', this run with escape heading 'path'.*--escape-toward open",
@@ -194,7 +198,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
         BenchOptions(out_dir=tmp_path, escape_toward="west")
     # rows of the path escape without its floor memory are another regime again
     forgetful = tmp_path / "forgetful.jsonl"
-    row = {"key": "m", "method": "intentreact", "escape": True, "escape_toward": "path", **refined}
+    row = {"key": "m", "method": "intentreact", **waits, "escape_toward": "path", **refined}
     forgetful.write_text(json.dumps(row) + "\n")
     with pytest.raises(
         SystemExit, match="escape memory 0.0, this run with escape memory 20.0.*--escape-memory 0.0"
@@ -204,12 +208,23 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     assert done_keys(forgetful, no_memory) == {"m"}
     with pytest.raises(SystemExit, match="escape memory 20.0, this run with escape memory 0.0"):
         done_keys(results, no_memory)
+    # rows of the escape that gave up with nothing open in view (made before the wait)
+    impatient = tmp_path / "impatient.jsonl"
+    row = {k: v for k, v in rows[1].items() if k != "escape_wait"} | {"key": "w"}
+    impatient.write_text(json.dumps(row) + "\n")
+    with pytest.raises(
+        SystemExit,
+        match="made without the escape's wait for an open view, this run with.*--no-escape-wait",
+    ):
+        done_keys(impatient, BenchOptions(out_dir=tmp_path, scene_version=2))
+    no_wait = BenchOptions(out_dir=tmp_path, scene_version=2, escape_wait=False)
+    assert done_keys(impatient, no_wait) == {"w"}
     with pytest.raises(ValueError, match="escape_memory_s=-1"):
         BenchOptions(out_dir=tmp_path, escape_memory_s=-1)
     # rows that turned on the spot toward a waypoint behind (they name no behind_waypoint)
     # are another regime than rows that drove the free path toward the intent
     rotated = tmp_path / "rotated.jsonl"
-    row = {"key": "r", "method": "intentreact", "escape": True, "escape_toward": "path"}
+    row = {"key": "r", "method": "intentreact", **waits, "escape_toward": "path"}
     rotated.write_text(json.dumps(row | {"path_fallback": "stuck", "escape_memory_s": 20.0}))
     with pytest.raises(
         SystemExit, match="behind waypoint 'rotate', this run with behind waypoint 'path'"

@@ -67,6 +67,7 @@ def test_estimated_episodes_drive_on_estimated_maps(
     assert row.get("path_fallback") == ("stuck" if place == "vlad" else None)
     # GT-PR turns toward a waypoint behind, VLAD-PR drives the path toward the intent
     assert row.get("behind_waypoint") == ("path" if place == "vlad" else None)
+    assert "escape_wait" not in row  # the escape as the estimated tables were made
     assert row["steps"] == 40 or row["success"], row
     assert row["travelled"] > 0.5, row  # it drove
     kind = ("" if association == "features" else f"{association}-") + ("back3-" * back_views)
@@ -93,6 +94,11 @@ def test_each_perception_regime_has_its_own_fallback_default(tmp_path, monkeypat
     assert BenchOptions(**est, place="vlad").behind_waypoint == "path"
     assert BenchOptions(**est, place="gt").behind_waypoint == "rotate"
     assert BenchOptions(**est, behind_waypoint="path").behind_waypoint == "path"
+    # the spin escape waits for an open view with GT perception only (not run estimated)
+    assert BenchOptions(out_dir=tmp_path, scene_version=2).escape_wait is True
+    assert not BenchOptions(**est, place="vlad").escape_wait
+    assert not BenchOptions(**est, place="gt").escape_wait
+    assert BenchOptions(**est, escape_wait=True).escape_wait
     # GT-PR rows made with the fallback are refused by a default GT-PR run, and vice versa
     results = tmp_path / "results.jsonl"
     regime = {"scene_version": 2, "localize": "position", "perception": "estimated"}

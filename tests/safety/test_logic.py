@@ -305,6 +305,18 @@ def test_no_escape_where_nothing_is_open(toward: str) -> None:
     assert all(c.v == 0.0 for c in cmds)
 
 
+@pytest.mark.parametrize("wait", [True, False])
+def test_an_escape_due_facing_a_wall_waits_for_an_open_view(wait: bool) -> None:
+    """The escape falls due (one full turn, step 25-30) while a wall fills the view; the view
+    opens at step 40. Waiting, it drives then; without the wait it gave up and came back only
+    after another full turn."""
+    wall = [Box(0.3, 0.4, -5.0, 5.0)]
+    logic = SafetyLogic(SafetyConfig(escape_wait=wait, **TURN))
+    cmds = spin(logic, wall, 40) + spin(logic, [], 40, t0=40)
+    first = next(i for i, c in enumerate(cmds) if c.reason.startswith("escape"))
+    assert first == 40 if wait else first >= 50, first
+
+
 @pytest.mark.parametrize("memory_s", [0.0, 20.0])
 def test_the_path_escape_plans_over_the_floor_it_saw_before(memory_s: float) -> None:
     """The robot saw open floor to its left, then faces a wall 0.3 m ahead with the intent to
