@@ -33,7 +33,7 @@ from services.sim.base_error import MAX_SIGMA
 log = logging.getLogger("intentreact.bench")
 
 
-def refinement_defaults(perception: str, place: str) -> dict[str, str]:
+def refinement_defaults(perception: str, place: str) -> dict[str, str | bool]:
     """The refinement settings a run uses unless told: with estimated perception and GT-PR
     the paper's refinement alone (no free-path fallback, a turn toward a waypoint behind), the
     safety layer's defaults else. Chosen on each regime's validation scenes
