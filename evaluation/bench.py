@@ -24,6 +24,7 @@ from services.safety.config import (
     BEHIND_WAYPOINT,
     ESCAPE_MEMORY_S,
     ESCAPE_TOWARD,
+    ESCAPE_WAIT,
     PATH_FALLBACK,
     BehindWaypoint,
     EscapeToward,
@@ -46,7 +47,7 @@ def refinement_defaults(perception: str, place: str) -> dict[str, str | bool]:
     back a full turn later facing it again): with GT perception SR +0.1 [-0.3, +0.6], SPL
     +0.1 [-0.2, +0.4] over 940-999 x 3 (2 gained, 1 lost); estimated perception was not run
     with it, so it keeps the escape its tables were made with."""
-    common = {"escape_wait": perception != "estimated"}
+    common = {"escape_wait": ESCAPE_WAIT and perception != "estimated"}
     if (perception, place) == ("estimated", "gt"):
         return {"path_fallback": "off", "behind_waypoint": "rotate", **common}
     return {"path_fallback": PATH_FALLBACK, "behind_waypoint": BEHIND_WAYPOINT, **common}

@@ -19,6 +19,7 @@ from services.safety.config import (
     ESCAPE_MEMORY_S,
     ESCAPE_TOWARD,
     ESCAPE_TURNS,
+    ESCAPE_WAIT,
     PATH_FALLBACK,
     SafetyConfig,
 )
@@ -51,7 +52,7 @@ class StackOptions:
     escape: bool = True  # the safety layer's spin escape (methods that refine)
     escape_toward: str = ESCAPE_TOWARD  # where it heads: open | intent | path
     escape_memory_s: float = ESCAPE_MEMORY_S  # the path escape's floor memory (0: none)
-    escape_wait: bool = True  # an escape with nothing open in view waits for an open one
+    escape_wait: bool = ESCAPE_WAIT  # an escape with nothing open in view waits for an open one
     weights: Path | None = None  # the network's weights file; None: the method's shipped ones
 
 

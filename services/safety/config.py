@@ -15,6 +15,7 @@ ESCAPE_TOWARD = "path"  # where the spin escape heads by default (SafetyConfig.e
 ESCAPE_MEMORY_S = 20.0  # how long the path escape remembers seen floor (escape_memory_s)
 PATH_FALLBACK = "stuck"  # the refinement's free-path fallback by default (path_fallback)
 BEHIND_WAYPOINT = "path"  # a waypoint behind the robot, by default (behind_waypoint)
+ESCAPE_WAIT = True  # an escape due facing a wall waits for an open view, by default (escape_wait)
 BehindWaypoint = Literal["rotate", "path"]
 EscapeToward = Literal["open", "intent", "path"]
 
@@ -91,7 +92,7 @@ class SafetyConfig(ServiceConfig):
     # an escape due with nothing open in view waits, while the turn goes on, for a direction
     # that is (false: it gives up until the next full turn, which comes round to the same
     # heading and the same wall; 3 of 720 validation episodes end otherwise with the wait)
-    escape_wait: bool = True
+    escape_wait: bool = ESCAPE_WAIT
     # control law (ObjectReact's): w = clip(k_w atan2(dy, dx)), v = min(k_v dx, v_max)
     k_v: float = Field(1.0, gt=0)
     k_w: float = Field(1.0, gt=0)
