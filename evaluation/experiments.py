@@ -75,9 +75,8 @@ class Job:
 
     def _rng(self) -> np.random.Generator:
         # seeded by the episode and the knob, not the method: every method sees the same draw
-        tag = (
-            f"{self.scene_seed}|{self.task}|{self.index}|{self.heading_offset_deg}|{self.noise_deg}"
-        )
+        knobs = f"{_knob_text(self.heading_offset_deg)}|{_knob_text(self.noise_deg)}"
+        tag = f"{self.scene_seed}|{self.task}|{self.index}|{knobs}"
         return np.random.default_rng(zlib.crc32(tag.encode()))
 
     def variant(self, ep: Episode) -> tuple[Episode, float]:
@@ -88,6 +87,18 @@ class Job:
         if self.experiment == "opposite":
             ep = opposite_episode(ep, sign * self.heading_offset_deg)
         return ep, bias
+
+
+def _knob_text(x: float) -> str:
+    """A knob as the draw's seed reads it, the same whether it came as an int or a float (a
+    job rebuilt by `Job.from_key` draws what the job that wrote the row drew): a non-zero whole
+    number as an int ("180", as the benchmark's OPPOSITE_DEG and NOISE_DEG give it), zero as
+    the defaults' "0.0", anything else as its float. Zero's draw moves nothing (no offset to
+    sign, no bias to draw)."""
+    x = float(x)
+    if x == 0:
+        return "0.0"
+    return str(int(x)) if x.is_integer() else repr(x)
 
 
 def realized(ep: Episode, realization: int) -> Episode:

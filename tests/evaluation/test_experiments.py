@@ -123,3 +123,21 @@ def test_a_realization_turns_only_the_start_heading_by_a_tiny_reproducible_angle
     assert ep.start_pose[2] == 3.0  # the episode itself is left as it was
     with pytest.raises(ValueError, match="realization=-1"):
         realized(ep, -1)
+
+
+def test_a_job_rebuilt_from_its_row_key_draws_what_the_benchmark_drew():
+    ep = Episode(5, "imitate", 0, np.array([1.0, 2.0, 3.0]), 12, (0, 0), np.zeros((2, 3)), 6.0)
+    # the committed evaluation rows' draws (results/bench_v2_wait): bias and Opposite's sign
+    for index, bias in ((0, 24.22137202640046), (2, -10.37500612253299)):
+        job = Job("noise", "intentreact", 100000, "imitate", index, noise_deg=30)
+        assert job.variant(ep)[1] == pytest.approx(bias, abs=1e-12)
+    opposite = Job("opposite", "intentreact", 100000, "imitate", 0, heading_offset_deg=180)
+    assert opposite.variant(ep)[0].heading_offset_deg == -180.0
+    # bench/failure_census.py rebuilds the jobs of a results file from its rows' keys
+    drawn = jobs(("opposite", "noise"), [100000, 100001], episodes=3)
+    assert sum(j.variant(ep)[1] != 0 for j in drawn) > 10
+    for job in drawn:
+        again = Job.from_key(job.key)
+        assert again.key == job.key
+        (ep_a, bias_a), (ep_b, bias_b) = job.variant(ep), again.variant(ep)
+        assert (bias_b, ep_b.heading_offset_deg) == (bias_a, ep_a.heading_offset_deg), job.key
