@@ -22,6 +22,7 @@ from evaluation.experiments import Job, realized, run_key
 from services.perception.config import GATE, REPROJECT, TRACK, TRACKS
 from services.safety.config import (
     BEHIND_WAYPOINT,
+    BEHIND_WAYPOINT_DEG,
     ESCAPE_MEMORY_S,
     ESCAPE_TOWARD,
     ESCAPE_WAIT,
@@ -34,7 +35,12 @@ from services.sim.base_error import MAX_SIGMA
 log = logging.getLogger("intentreact.bench")
 
 
-def refinement_defaults(perception: str, place: str) -> dict[str, str | bool]:
+# rows that name no behind_waypoint_deg were made with the free path toward an intent within
+# +-this of straight ahead
+ROWS_BEHIND_WAYPOINT_DEG = 90.0
+
+
+def refinement_defaults(perception: str, place: str) -> dict[str, str | bool | float]:
     """The refinement settings a run uses unless told: with estimated perception and GT-PR
     the paper's refinement alone (no free-path fallback, a turn toward a waypoint behind), the
     safety layer's defaults else. Chosen on each regime's validation scenes
@@ -46,8 +52,16 @@ def refinement_defaults(perception: str, place: str) -> dict[str, str | bool]:
     The spin escape's wait for an open view (a fix: the escape gave up facing a wall and came
     back a full turn later facing it again): with GT perception SR +0.1 [-0.3, +0.6], SPL
     +0.1 [-0.2, +0.4] over 940-999 x 3 (2 gained, 1 lost); estimated perception was not run
-    with it, so it keeps the escape its tables were made with."""
-    common = {"escape_wait": ESCAPE_WAIT and perception != "estimated"}
+    with it, so it keeps the escape its tables were made with. The free path toward an
+    intent up to 120 deg off straight ahead, not 90: with GT perception SR +2.6 [+1.4, +4.0],
+    SPL +2.7 [+1.7, +3.8] over 940-999 x 3, and at 30 deg of intent noise SPL +9.1 [+5.7,
+    +12.7]; estimated perception was not run with it and keeps the 90 its tables were made
+    with."""
+    gt = perception != "estimated"
+    common = {
+        "escape_wait": ESCAPE_WAIT and gt,
+        "behind_waypoint_deg": BEHIND_WAYPOINT_DEG if gt else ROWS_BEHIND_WAYPOINT_DEG,
+    }
     if (perception, place) == ("estimated", "gt"):
         return {"path_fallback": "off", "behind_waypoint": "rotate", **common}
     return {"path_fallback": PATH_FALLBACK, "behind_waypoint": BEHIND_WAYPOINT, **common}
@@ -87,6 +101,9 @@ class BenchOptions:
     # intent; rows say so) or "rotate" (on the spot toward the waypoint; rows lack it);
     # None: the perception regime's own (`refinement_defaults`)
     behind_waypoint: str | None = None
+    # how far off straight ahead that intent may lie (degrees); rows of 90 lack it; None: the
+    # perception regime's own (`refinement_defaults`)
+    behind_waypoint_deg: float | None = None
     escape: bool = True  # the safety layer's spin escape; rows made without it lack "escape"
     # where the escape heads; rows of the most open direction (the first escape) lack it
     escape_toward: str = ESCAPE_TOWARD
@@ -117,6 +134,10 @@ class BenchOptions:
             raise ValueError(
                 f"behind_waypoint={self.behind_waypoint!r}: choose "
                 + ", ".join(get_args(BehindWaypoint))
+            )
+        if not 0.0 <= self.behind_waypoint_deg <= 180.0:
+            raise ValueError(
+                f"behind_waypoint_deg={self.behind_waypoint_deg!r}: must lie in [0, 180] degrees"
             )
         if self.trapped not in ("stop", "turn"):
             raise ValueError(f"trapped={self.trapped!r}: choose stop or turn")
@@ -300,6 +321,7 @@ def traced_job(job: Job, opts: BenchOptions, record: bool = False) -> tuple[dict
         path_fallback=opts.path_fallback,
         trapped=opts.trapped,
         behind_waypoint=opts.behind_waypoint,
+        behind_waypoint_deg=opts.behind_waypoint_deg,
         escape=opts.escape,
         escape_toward=opts.escape_toward,
         escape_memory_s=opts.escape_memory_s,
@@ -414,6 +436,8 @@ def _method_regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out["trapped"] = opts.trapped
     if method.refine and method.intent and opts.behind_waypoint != "rotate":
         out["behind_waypoint"] = opts.behind_waypoint
+        if opts.behind_waypoint == "path" and opts.behind_waypoint_deg != ROWS_BEHIND_WAYPOINT_DEG:
+            out["behind_waypoint_deg"] = opts.behind_waypoint_deg
     if method.refine and opts.escape:
         out["escape"] = True
         if opts.escape_toward != "open":
@@ -541,6 +565,12 @@ _REFINE_FIELDS: tuple[tuple[str, str, object, str], ...] = (
     ("path fallback", "path_fallback", "off", "--path-fallback"),
     ("trapped", "trapped", "stop", "--trapped"),
     ("behind waypoint", "behind_waypoint", "rotate", "--behind-waypoint"),
+    (
+        "behind waypoint's intent range",
+        "behind_waypoint_deg",
+        ROWS_BEHIND_WAYPOINT_DEG,
+        "--behind-waypoint-deg",
+    ),
     ("spin escape", "escape", False, "--escape"),
     ("escape heading", "escape_toward", "open", "--escape-toward"),
     ("escape memory", "escape_memory_s", 0.0, "--escape-memory"),

@@ -14,7 +14,13 @@ from evaluation.experiments import (
     parse_episodes,
 )
 from services.perception.config import GATE, REPROJECT
-from services.safety.config import BEHIND_WAYPOINT, ESCAPE_MEMORY_S, ESCAPE_TOWARD, PATH_FALLBACK
+from services.safety.config import (
+    BEHIND_WAYPOINT,
+    BEHIND_WAYPOINT_DEG,
+    ESCAPE_MEMORY_S,
+    ESCAPE_TOWARD,
+    PATH_FALLBACK,
+)
 from services.sim.base_error import MAX_SIGMA
 from shared.conventions import EVAL_SEED_START, parse_seeds
 
@@ -98,10 +104,19 @@ def bench(
     ),
     behind_waypoint: str | None = typer.Option(
         None,
-        help="a waypoint behind the robot while the intent lies within 90 deg of straight "
-        "ahead (IR_SAFETY_BEHIND_WAYPOINT): path (drive the free BEV path toward the intent) "
+        help="a waypoint behind the robot while the intent lies ahead (within "
+        "--behind-waypoint-deg; IR_SAFETY_BEHIND_WAYPOINT): path (drive the free BEV path "
+        "toward the intent) "
         "or rotate (turn on the spot toward the waypoint, the paper's refinement); default: "
         f"rotate with --perception estimated --place gt, {BEHIND_WAYPOINT} otherwise",
+    ),
+    behind_waypoint_deg: float | None = typer.Option(
+        None,
+        min=0.0,
+        max=180.0,
+        help="how far off straight ahead the intent may lie for --behind-waypoint path "
+        "(IR_SAFETY_BEHIND_WAYPOINT_DEG, degrees); default: "
+        f"{BEHIND_WAYPOINT_DEG:g} with GT perception, 90 with --perception estimated",
     ),
     escape: bool = typer.Option(
         True,
@@ -194,6 +209,7 @@ def bench(
             path_fallback=path_fallback,
             trapped=trapped,
             behind_waypoint=behind_waypoint,
+            behind_waypoint_deg=behind_waypoint_deg,
             escape=escape,
             escape_toward=escape_toward,
             escape_memory_s=escape_memory,

@@ -82,6 +82,7 @@ SETTINGS = (
     "path_fallback",
     "trapped",
     "behind_waypoint",
+    "behind_waypoint_deg",
     "escape",
     "escape_toward",
     "escape_memory_s",

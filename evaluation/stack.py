@@ -16,6 +16,7 @@ from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
 from services.safety.config import (
     BEHIND_WAYPOINT,
+    BEHIND_WAYPOINT_DEG,
     ESCAPE_MEMORY_S,
     ESCAPE_TOWARD,
     ESCAPE_TURNS,
@@ -49,6 +50,7 @@ class StackOptions:
     path_fallback: str = PATH_FALLBACK
     trapped: str = "stop"  # the refinement with nothing free anywhere: stop or turn
     behind_waypoint: str = BEHIND_WAYPOINT  # a waypoint behind, intent ahead: path | rotate
+    behind_waypoint_deg: float = BEHIND_WAYPOINT_DEG  # "ahead": within +-this of straight on
     escape: bool = True  # the safety layer's spin escape (methods that refine)
     escape_toward: str = ESCAPE_TOWARD  # where it heads: open | intent | path
     escape_memory_s: float = ESCAPE_MEMORY_S  # the path escape's floor memory (0: none)
@@ -140,6 +142,7 @@ def service_settings(
         "path_fallback": opts.path_fallback,
         "trapped": opts.trapped,
         "behind_waypoint": opts.behind_waypoint,
+        "behind_waypoint_deg": opts.behind_waypoint_deg,
         "escape_turns": ESCAPE_TURNS if opts.escape else 0.0,
         "escape_toward": opts.escape_toward,
         "escape_memory_s": opts.escape_memory_s,

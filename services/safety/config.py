@@ -15,6 +15,8 @@ ESCAPE_TOWARD = "path"  # where the spin escape heads by default (SafetyConfig.e
 ESCAPE_MEMORY_S = 20.0  # how long the path escape remembers seen floor (escape_memory_s)
 PATH_FALLBACK = "stuck"  # the refinement's free-path fallback by default (path_fallback)
 BEHIND_WAYPOINT = "path"  # a waypoint behind the robot, by default (behind_waypoint)
+# how far off straight ahead the intent may lie for it (behind_waypoint_deg)
+BEHIND_WAYPOINT_DEG = 120.0
 ESCAPE_WAIT = True  # an escape due facing a wall waits for an open view, by default (escape_wait)
 BehindWaypoint = Literal["rotate", "path"]
 EscapeToward = Literal["open", "intent", "path"]
@@ -71,7 +73,11 @@ class SafetyConfig(ServiceConfig):
     # [+4.0, +8.3], SPL +4.8 [+2.9, +6.7] paired over 720 fresh validation episodes),
     # "rotate" turns on the spot toward the waypoint (the paper's refinement)
     behind_waypoint: BehindWaypoint = BEHIND_WAYPOINT
-    behind_waypoint_deg: float = Field(90.0, ge=0, le=180)
+    # 120 (the default) rather than 90: an intent beside the robot still leads it along the
+    # free path toward that side (SR +2.6 [+1.4, +4.0], SPL +2.7 [+1.7, +3.8] paired over 720
+    # fresh validation episodes, 22 gained, 3 lost; at 30 deg of intent noise SPL +9.1); 60:
+    # SR -7.2 [-12.3, -2.9] over 138 of them; 180 ended 266 of them as 120 did
+    behind_waypoint_deg: float = Field(BEHIND_WAYPOINT_DEG, ge=0, le=180)
     path_reach: float = Field(3.0, gt=0)  # its target: this far along the waypoint's direction
     # the fallback's target: along the intent where one is valid (else the waypoint's
     # direction), or always along the waypoint's direction

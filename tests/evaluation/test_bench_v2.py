@@ -41,6 +41,7 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
     assert "escape_wait" not in rows[0] and rows[1]["escape_wait"] is True
     # and a waypoint behind with the intent ahead drives the free path toward the intent
     assert "behind_waypoint" not in rows[0] and rows[1]["behind_waypoint"] == "path"
+    assert "behind_waypoint_deg" not in rows[0] and rows[1]["behind_waypoint_deg"] == 120.0
     paper = BenchOptions(out_dir=tmp_path, scene_version=2, max_steps=15, path_fallback="off")
     for m in ("robohop", "intentreact"):  # the paper's refinement alone names none
         assert "path_fallback" not in run_job(Job("main", m, SEED, "imitate"), paper)
@@ -142,6 +143,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
             "escape_memory_s": 20.0,
             "escape_wait": True,
             "behind_waypoint": "path",
+            "behind_waypoint_deg": 120.0,
             **regime,
         },
         {"key": "e", "method": "retired", "error": "x", **regime},  # unknown: not judged
@@ -155,8 +157,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
         done_keys(results, blocked)
     paper = tmp_path / "paper.jsonl"  # the paper's refinement alone: rows name no fallback
     row = {"key": "p", "method": "intentreact", "escape": True, "escape_toward": "path"}
-    row["escape_wait"] = True
-    row["behind_waypoint"] = "path"
+    row |= {"escape_wait": True, "behind_waypoint": "path", "behind_waypoint_deg": 120.0}
     paper.write_text(json.dumps(row | {"escape_memory_s": 20.0, **regime}) + "\n")
     with pytest.raises(
         SystemExit, match="with path fallback 'off', this run with path fallback 'stuck'"
@@ -171,6 +172,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
         done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2, escape=False))
     older = tmp_path / "older.jsonl"
     refined = {"path_fallback": "stuck", "behind_waypoint": "path", **regime}
+    refined["behind_waypoint_deg"] = 120.0
     older.write_text(json.dumps({"key": "o", "method": "intentreact", **refined}) + "\n")
     with pytest.raises(
         SystemExit,
@@ -208,17 +210,30 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     assert done_keys(forgetful, no_memory) == {"m"}
     with pytest.raises(SystemExit, match="escape memory 20.0, this run with escape memory 0.0"):
         done_keys(results, no_memory)
+    default = BenchOptions(out_dir=tmp_path, scene_version=2)
+
+    def made_before(field: str, key: str, refused: str, resumed: BenchOptions) -> None:
+        """Rows that lack `field` (made before it) are refused by a default run, saying
+        `refused`, and resumed by a run `resumed` at the value they were made with."""
+        older = tmp_path / f"{key}.jsonl"
+        row = {k: v for k, v in rows[1].items() if k != field} | {"key": key}
+        older.write_text(json.dumps(row) + "\n")
+        with pytest.raises(SystemExit, match=refused):
+            done_keys(older, default)
+        assert done_keys(older, resumed) == {key}
+
     # rows of the escape that gave up with nothing open in view (made before the wait)
-    impatient = tmp_path / "impatient.jsonl"
-    row = {k: v for k, v in rows[1].items() if k != "escape_wait"} | {"key": "w"}
-    impatient.write_text(json.dumps(row) + "\n")
-    with pytest.raises(
-        SystemExit,
-        match="made without the escape's wait for an open view, this run with.*--no-escape-wait",
-    ):
-        done_keys(impatient, BenchOptions(out_dir=tmp_path, scene_version=2))
     no_wait = BenchOptions(out_dir=tmp_path, scene_version=2, escape_wait=False)
-    assert done_keys(impatient, no_wait) == {"w"}
+    waited = "made without the escape's wait for an open view, this run with.*--no-escape-wait"
+    made_before("escape_wait", "w", waited, no_wait)
+    # rows of the free path toward an intent within 90 deg (made before 120) name no range
+    at_90 = BenchOptions(out_dir=tmp_path, scene_version=2, behind_waypoint_deg=90.0)
+    ranged = "behind waypoint's intent range 90.0, this run with.* 120.0.*--behind-waypoint-deg 90"
+    made_before("behind_waypoint_deg", "n", ranged, at_90)
+    with pytest.raises(SystemExit, match="intent range 120.0, this run with.* 90.0"):
+        done_keys(results, at_90)
+    with pytest.raises(ValueError, match="behind_waypoint_deg=200"):
+        BenchOptions(out_dir=tmp_path, behind_waypoint_deg=200)
     with pytest.raises(ValueError, match="escape_memory_s=-1"):
         BenchOptions(out_dir=tmp_path, escape_memory_s=-1)
     # rows that turned on the spot toward a waypoint behind (they name no behind_waypoint)

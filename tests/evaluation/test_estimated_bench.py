@@ -68,6 +68,7 @@ def test_estimated_episodes_drive_on_estimated_maps(
     # GT-PR turns toward a waypoint behind, VLAD-PR drives the path toward the intent
     assert row.get("behind_waypoint") == ("path" if place == "vlad" else None)
     assert "escape_wait" not in row  # the escape as the estimated tables were made
+    assert "behind_waypoint_deg" not in row  # and the intent's range of 90 deg
     assert row["steps"] == 40 or row["success"], row
     assert row["travelled"] > 0.5, row  # it drove
     kind = ("" if association == "features" else f"{association}-") + ("back3-" * back_views)
@@ -99,6 +100,10 @@ def test_each_perception_regime_has_its_own_fallback_default(tmp_path, monkeypat
     assert not BenchOptions(**est, place="vlad").escape_wait
     assert not BenchOptions(**est, place="gt").escape_wait
     assert BenchOptions(**est, escape_wait=True).escape_wait
+    # the free path toward an intent up to 120 deg off with GT perception, 90 estimated
+    assert BenchOptions(out_dir=tmp_path, scene_version=2).behind_waypoint_deg == 120.0
+    assert BenchOptions(**est, place="vlad").behind_waypoint_deg == 90.0
+    assert BenchOptions(**est, behind_waypoint_deg=150.0).behind_waypoint_deg == 150.0
     # GT-PR rows made with the fallback are refused by a default GT-PR run, and vice versa
     results = tmp_path / "results.jsonl"
     regime = {"scene_version": 2, "localize": "position", "perception": "estimated"}

@@ -246,6 +246,18 @@ def test_waypoint_behind_with_the_intent_ahead_drives_toward_the_intent() -> Non
     assert {c.reason for c in turning} == {"rotate"}
 
 
+def test_an_intent_beside_the_robot_still_counts_as_ahead_up_to_120_deg() -> None:
+    """The intent 110 deg to the left, the waypoint behind-left: by default the robot drives
+    the free path toward the intent's side; with the range at 90 deg it turns on the spot."""
+    side = (float(np.cos(np.radians(110.0))), float(np.sin(np.radians(110.0))))
+    cmds = spin(SafetyLogic(SafetyConfig()), [], 12, intent=side)
+    assert cmds[0].reason.split("+")[0] == "behind_path"
+    assert sum(0.25 * c.v for c in cmds) > 0.3
+    assert all(c.refined_waypoint[1] > 0.0 for c in cmds if c.reason.startswith("behind"))
+    narrow = spin(SafetyLogic(SafetyConfig(behind_waypoint_deg=90.0)), [], 12, intent=side)
+    assert {c.reason for c in narrow} == {"rotate"} and all(c.v == 0.0 for c in narrow)
+
+
 def spin(
     logic: SafetyLogic,
     boxes: list[Box],
