@@ -22,7 +22,7 @@ from evaluation.experiments import Job, realized, run_key
 from services.perception.config import GATE, REPROJECT, TRACK, TRACKS
 from services.safety.config import (
     BEHIND_WAYPOINT,
-    BEHIND_WAYPOINT_DEG,
+    BEHIND_WAYPOINT_DEG_BEFORE,
     ESCAPE_MEMORY_S,
     ESCAPE_TOWARD,
     ESCAPE_WAIT,
@@ -35,12 +35,9 @@ from services.sim.base_error import MAX_SIGMA
 log = logging.getLogger("intentreact.bench")
 
 
-# rows that name no behind_waypoint_deg were made with the free path toward an intent within
-# +-this of straight ahead
-ROWS_BEHIND_WAYPOINT_DEG = 90.0
-
-
-def refinement_defaults(perception: str, place: str) -> dict[str, str | bool | float]:
+def refinement_defaults(
+    perception: str, place: str, scene_version: int = 2
+) -> dict[str, str | bool | float]:
     """The refinement settings a run uses unless told: with estimated perception and GT-PR
     the paper's refinement alone (no free-path fallback, a turn toward a waypoint behind), the
     safety layer's defaults else. Chosen on each regime's validation scenes
@@ -55,12 +52,14 @@ def refinement_defaults(perception: str, place: str) -> dict[str, str | bool | f
     with it, so it keeps the escape its tables were made with. The free path toward an
     intent up to 120 deg off straight ahead, not 90: with GT perception SR +2.6 [+1.4, +4.0],
     SPL +2.7 [+1.7, +3.8] over 940-999 x 3, and at 30 deg of intent noise SPL +9.1 [+5.7,
-    +12.7]; estimated perception was not run with it and keeps the 90 its tables were made
-    with."""
+    +12.7]; estimated perception and version-1 scenes were not run with it and keep the 90
+    their tables were made with."""
+    from evaluation.stack import behind_waypoint_deg
+
     gt = perception != "estimated"
     common = {
         "escape_wait": ESCAPE_WAIT and gt,
-        "behind_waypoint_deg": BEHIND_WAYPOINT_DEG if gt else ROWS_BEHIND_WAYPOINT_DEG,
+        "behind_waypoint_deg": behind_waypoint_deg(gt, scene_version),
     }
     if (perception, place) == ("estimated", "gt"):
         return {"path_fallback": "off", "behind_waypoint": "rotate", **common}
@@ -125,7 +124,8 @@ class BenchOptions:
     realization: int = 0
 
     def __post_init__(self) -> None:
-        for field_name, value in refinement_defaults(self.perception, self.place).items():
+        regime = refinement_defaults(self.perception, self.place, self.scene_version)
+        for field_name, value in regime.items():
             if getattr(self, field_name) is None:
                 object.__setattr__(self, field_name, value)
         if self.path_fallback not in ("off", "stuck", "blocked"):
@@ -436,7 +436,10 @@ def _method_regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out["trapped"] = opts.trapped
     if method.refine and method.intent and opts.behind_waypoint != "rotate":
         out["behind_waypoint"] = opts.behind_waypoint
-        if opts.behind_waypoint == "path" and opts.behind_waypoint_deg != ROWS_BEHIND_WAYPOINT_DEG:
+        if (
+            opts.behind_waypoint == "path"
+            and opts.behind_waypoint_deg != BEHIND_WAYPOINT_DEG_BEFORE
+        ):
             out["behind_waypoint_deg"] = opts.behind_waypoint_deg
     if method.refine and opts.escape:
         out["escape"] = True
@@ -568,7 +571,7 @@ _REFINE_FIELDS: tuple[tuple[str, str, object, str], ...] = (
     (
         "behind waypoint's intent range",
         "behind_waypoint_deg",
-        ROWS_BEHIND_WAYPOINT_DEG,
+        BEHIND_WAYPOINT_DEG_BEFORE,
         "--behind-waypoint-deg",
     ),
     ("spin escape", "escape", False, "--escape"),

@@ -17,6 +17,7 @@ from services.planner.logic import PlannerLogic
 from services.safety.config import (
     BEHIND_WAYPOINT,
     BEHIND_WAYPOINT_DEG,
+    BEHIND_WAYPOINT_DEG_BEFORE,
     ESCAPE_MEMORY_S,
     ESCAPE_TOWARD,
     ESCAPE_TURNS,
@@ -50,12 +51,23 @@ class StackOptions:
     path_fallback: str = PATH_FALLBACK
     trapped: str = "stop"  # the refinement with nothing free anywhere: stop or turn
     behind_waypoint: str = BEHIND_WAYPOINT  # a waypoint behind, intent ahead: path | rotate
-    behind_waypoint_deg: float = BEHIND_WAYPOINT_DEG  # "ahead": within +-this of straight on
+    # "ahead": within +-this of straight on; None: `behind_waypoint_deg(True, scene_version)`
+    behind_waypoint_deg: float | None = None
     escape: bool = True  # the safety layer's spin escape (methods that refine)
     escape_toward: str = ESCAPE_TOWARD  # where it heads: open | intent | path
     escape_memory_s: float = ESCAPE_MEMORY_S  # the path escape's floor memory (0: none)
     escape_wait: bool = ESCAPE_WAIT  # an escape with nothing open in view waits for an open one
     weights: Path | None = None  # the network's weights file; None: the method's shipped ones
+
+
+def behind_waypoint_deg(gt_perception: bool, scene_version: int) -> float:
+    """The range of the free path toward the intent behind a waypoint a lock-step run uses
+    unless told: the safety layer's default where it was chosen (GT perception, version-2
+    scenes), the range before it elsewhere (version-1 scenes: 6 of 9 Opposite-180 episodes of
+    170-178 against 7 at 90; estimated perception: not run with it)."""
+    if gt_perception and scene_version >= 2:
+        return BEHIND_WAYPOINT_DEG
+    return BEHIND_WAYPOINT_DEG_BEFORE
 
 
 def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
@@ -142,7 +154,11 @@ def service_settings(
         "path_fallback": opts.path_fallback,
         "trapped": opts.trapped,
         "behind_waypoint": opts.behind_waypoint,
-        "behind_waypoint_deg": opts.behind_waypoint_deg,
+        "behind_waypoint_deg": (
+            behind_waypoint_deg(not estimated, opts.scene_version)
+            if opts.behind_waypoint_deg is None
+            else opts.behind_waypoint_deg
+        ),
         "escape_turns": ESCAPE_TURNS if opts.escape else 0.0,
         "escape_toward": opts.escape_toward,
         "escape_memory_s": opts.escape_memory_s,

@@ -233,9 +233,13 @@ def rollout_stack(
 
     est = {}
     if job is not None and job.perception == "estimated":
-        est = {"perception": "estimated", "place": job.place, "scene_version": scene.version}
+        est = {"perception": "estimated", "place": job.place}
     opts = StackOptions(
-        threads=1, structure_ids=tuple(scene.structure_ids), localize=cfg.localizer, **est
+        threads=1,
+        structure_ids=tuple(scene.structure_ids),
+        localize=cfg.localizer,
+        scene_version=scene.version,
+        **est,
     )
     return build_stack(method, map_path, goal_object, opts, model=model)
 

@@ -15,8 +15,11 @@ ESCAPE_TOWARD = "path"  # where the spin escape heads by default (SafetyConfig.e
 ESCAPE_MEMORY_S = 20.0  # how long the path escape remembers seen floor (escape_memory_s)
 PATH_FALLBACK = "stuck"  # the refinement's free-path fallback by default (path_fallback)
 BEHIND_WAYPOINT = "path"  # a waypoint behind the robot, by default (behind_waypoint)
-# how far off straight ahead the intent may lie for it (behind_waypoint_deg)
+# how far off straight ahead the intent may lie for it (behind_waypoint_deg), chosen on
+# version-2 scenes; the range before, which the lock-step stack keeps on version-1 scenes and
+# with estimated perception (not run with 120) and which rows naming no range were made at
 BEHIND_WAYPOINT_DEG = 120.0
+BEHIND_WAYPOINT_DEG_BEFORE = 90.0
 ESCAPE_WAIT = True  # an escape due facing a wall waits for an open view, by default (escape_wait)
 BehindWaypoint = Literal["rotate", "path"]
 EscapeToward = Literal["open", "intent", "path"]

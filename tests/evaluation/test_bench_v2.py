@@ -272,6 +272,17 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
         methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions(behind_waypoint="rotate")
     )
     assert cfgs["safety"].behind_waypoint == "rotate"
+    # the intent's range: 120 deg on version-2 scenes with GT perception, 90 where it was not
+    # chosen (version-1 scenes, estimated perception), what the run says where it says so
+    for opts, deg in (
+        (StackOptions(scene_version=2), 120.0),
+        (StackOptions(), 90.0),
+        (StackOptions(scene_version=2, perception="estimated"), 90.0),
+        (StackOptions(behind_waypoint_deg=150.0), 150.0),
+    ):
+        cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, opts)
+        assert cfgs["safety"].behind_waypoint_deg == deg, opts
+    assert BenchOptions(out_dir=tmp_path).behind_waypoint_deg == 90.0  # version 1
     forget = StackOptions(escape_memory_s=0.0)
     cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, forget)
     assert cfgs["safety"].escape_memory_s == 0.0
