@@ -116,7 +116,8 @@ def bench(
         max=180.0,
         help="how far off straight ahead the intent may lie for --behind-waypoint path "
         "(IR_SAFETY_BEHIND_WAYPOINT_DEG, degrees); default: "
-        f"{BEHIND_WAYPOINT_DEG:g} with GT perception, 90 with --perception estimated",
+        f"{BEHIND_WAYPOINT_DEG:g} with GT perception on version-2 scenes, 90 on version-1 "
+        "scenes and with --perception estimated",
     ),
     escape: bool = typer.Option(
         True,
