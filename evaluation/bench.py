@@ -436,10 +436,7 @@ def _method_regime(opts: BenchOptions, method: method_registry.Method) -> dict:
         out["trapped"] = opts.trapped
     if method.refine and method.intent and opts.behind_waypoint != "rotate":
         out["behind_waypoint"] = opts.behind_waypoint
-        if (
-            opts.behind_waypoint == "path"
-            and opts.behind_waypoint_deg != BEHIND_WAYPOINT_DEG_BEFORE
-        ):
+        if opts.behind_waypoint_deg != BEHIND_WAYPOINT_DEG_BEFORE:  # behind_waypoint is "path"
             out["behind_waypoint_deg"] = opts.behind_waypoint_deg
     if method.refine and opts.escape:
         out["escape"] = True

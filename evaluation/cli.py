@@ -17,6 +17,7 @@ from services.perception.config import GATE, REPROJECT
 from services.safety.config import (
     BEHIND_WAYPOINT,
     BEHIND_WAYPOINT_DEG,
+    BEHIND_WAYPOINT_DEG_BEFORE,
     ESCAPE_MEMORY_S,
     ESCAPE_TOWARD,
     PATH_FALLBACK,
@@ -116,7 +117,8 @@ def bench(
         max=180.0,
         help="how far off straight ahead the intent may lie for --behind-waypoint path "
         "(IR_SAFETY_BEHIND_WAYPOINT_DEG, degrees); default: "
-        f"{BEHIND_WAYPOINT_DEG:g} with GT perception on version-2 scenes, 90 on version-1 "
+        f"{BEHIND_WAYPOINT_DEG:g} with GT perception on version-2 scenes, "
+        f"{BEHIND_WAYPOINT_DEG_BEFORE:g} on version-1 "
         "scenes and with --perception estimated",
     ),
     escape: bool = typer.Option(
