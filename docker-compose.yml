@@ -38,7 +38,7 @@ services:
     environment:
       IR_CONNECT: '["tcp/router:7447"]'
       IR_ROBOT_ID: robot0
-      IR_CONTROLLER_WEIGHTS: weights/intentreact.pt
+      IR_CONTROLLER_WEIGHTS: weights/v2/intentreact.pt
 
   safety:
     <<: *service
@@ -69,7 +69,7 @@ services:
       IR_ROBOT_ID: robot0
       IR_PERCEPTION_MAP_PATH: data/map.irmap
       IR_PLANNER_MAP_PATH: data/map.irmap
-      IR_CONTROLLER_WEIGHTS: weights/intentreact.pt
+      IR_CONTROLLER_WEIGHTS: weights/v2/intentreact.pt
 
   # Foxglove viewer (docs/viz.md): `docker compose --profile viz up viz`, then open
   # ws://localhost:8765 in Foxglove. It listens on all interfaces inside the container;

@@ -1,6 +1,6 @@
 """Controller benchmark: costmap build, network inference at batch 1 (p50/p99), training samples/s.
 
-    .venv/bin/python bench/controller.py [--weights weights/intentreact.pt] [--threads 2]
+    .venv/bin/python bench/controller.py [--weights weights/v2/intentreact.pt] [--threads 2]
 
 Inputs are real-shaped (a 60x80 instance image with ~12 instances); target costmap +
 inference <= 5 ms p50 on 2 cores.
@@ -37,7 +37,7 @@ def frame(rng: np.random.Generator) -> tuple[np.ndarray, list[int], list[float]]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--weights", type=Path, default=Path("weights/intentreact.pt"))
+    ap.add_argument("--weights", type=Path, default=Path("weights/v2/intentreact.pt"))
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--iters", type=int, default=300)
     args = ap.parse_args()

@@ -44,7 +44,9 @@ def in_process(method, map_path, ep, sim, geo, n: int) -> np.ndarray:
     stepped by the sim service's own logic at the demo's 10 Hz)."""
     stack = build_stack(method, map_path, ep.goal_object)
     world = SimLogic(
-        SimServiceConfig(mode="lockstep", step_dt=0.1, max_steps=n + 1, max_age_s=0.0),
+        SimServiceConfig(
+            mode="lockstep", step_dt=0.1, max_steps=n + 1, max_age_s=0.0, scene_version=1
+        ),
         world=(sim, geo),
     )
     world.begin(ep)
@@ -71,7 +73,11 @@ def distributed(
 ) -> dict:
     cfgs = service_configs(method, map_path, ep.goal_object, StackOptions(), lockstep=False)
     cfgs["sim"] = SimServiceConfig(
-        mode="realtime", camera_hz=camera_hz, max_steps=1000000, scene_seed=ep.scene_seed
+        mode="realtime",
+        camera_hz=camera_hz,
+        max_steps=1000000,
+        scene_seed=ep.scene_seed,
+        scene_version=1,
     )
     stats: dict[str, ServiceStats] = {}
     lat: list[float] = []

@@ -77,7 +77,11 @@ def latency(seconds: float, segments: int, seed: int, tmp: Path, rec_args: list[
     ep, map_path = imitate_map(seed, REPO / "runs" / "maps")
     cfgs = service_configs(method, map_path, ep.goal_object, StackOptions(), lockstep=False)
     cfgs["sim"] = SimServiceConfig(
-        mode="realtime", camera_hz=10.0, max_steps=100000, scene_seed=ep.scene_seed
+        mode="realtime",
+        camera_hz=10.0,
+        max_steps=100000,
+        scene_seed=ep.scene_seed,
+        scene_version=1,
     )
     lat: list[float] = []
 

@@ -78,7 +78,7 @@ class Processes(Backend):
             methods.get("intentreact"), map_path, ep.goal_object, StackOptions(), lockstep=False
         )
         cfgs["sim"] = SimServiceConfig(
-            mode="realtime", scene_seed=seed, task="imitate", max_steps=max_steps
+            mode="realtime", scene_seed=seed, task="imitate", max_steps=max_steps, scene_version=1
         )
         self.session = StackSession(
             cfgs, work / "services.log", startup_timeout_s=180, restart=True

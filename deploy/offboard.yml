@@ -51,4 +51,4 @@ services:
       IR_ROBOT_ID: robot0
       IR_USER: controller
       IR_PASSWORD_FILE: /run/secrets/controller.password
-      IR_CONTROLLER_WEIGHTS: weights/intentreact.pt
+      IR_CONTROLLER_WEIGHTS: weights/v2/intentreact.pt

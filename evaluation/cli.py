@@ -240,11 +240,14 @@ def demo(
     method: str = typer.Option(
         "intentreact", help="intentreact (intent + BEV), +intent (no BEV), objectreact"
     ),
+    scene_version: int = typer.Option(
+        2, min=1, max=2, help="scene generator: 2 (HM3D-like, the shipped weights v2/) or 1"
+    ),
 ) -> None:
     """The main job: one real-time Opposite episode through router + services + simulator."""
     from evaluation.demo import run_demo
 
-    result = run_demo(seed, offset, out, timeout_s, method)
+    result = run_demo(seed, offset, out, timeout_s, method, scene_version)
     raise typer.Exit(0 if result["steps"] > 0 else 1)
 
 
@@ -252,6 +255,9 @@ def map_show(
     map_path: Path = typer.Argument(..., help="map file"),
     output: Path = typer.Option(Path("map.png"), "-o", "--output", help="PNG to write"),
     scene: bool = typer.Option(True, help="draw the scene walls (rebuilt from the map's seed)"),
+    scene_version: int = typer.Option(
+        2, min=1, max=2, help="the generator the map's scene came from (2 unless told)"
+    ),
 ) -> None:
     """Draw the graph over a top-down view."""
     from evaluation.mapview import draw_map
@@ -262,7 +268,7 @@ def map_show(
         topo = load_map(map_path)
     except MapError as e:
         raise SystemExit(str(e)) from e
-    typer.echo(f"wrote {draw_map(topo, output, with_scene=scene)}")
+    typer.echo(f"wrote {draw_map(topo, output, with_scene=scene, scene_version=scene_version)}")
 
 
 def map_build(

@@ -71,6 +71,7 @@ def run_demo(
     out: Path,
     timeout_s: float = 240.0,
     method_name: str = "intentreact",
+    scene_version: int = 2,
 ) -> dict:
     from evaluation import methods
     from evaluation.session import SERVICES, StackSession
@@ -79,12 +80,13 @@ def run_demo(
     from services.sim.episodes import make_episodes
     from services.sim.geodesic import Geodesic
     from services.sim.scene import generate_scene
+    from services.sim.traversal import unmapped_goal
     from services.sim.world import Simulator
 
     method = methods.get(method_name)
     if method.controller != "network":
         raise SystemExit(f"the demo runs a learned controller; {method_name!r} is a baseline")
-    weights = method.weights_path
+    weights = method.weights_for(scene_version)
     if not weights.exists():
         raise SystemExit(
             f"{weights} is missing: train it with 'intentreact train run --config full'"
@@ -92,13 +94,22 @@ def run_demo(
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.time()
     print(
-        f"      method {method.name}: weights {weights.name}, BEV refinement "
+        f"      method {method.name}: weights {weights.parent.name}/{weights.name}, BEV refinement "
         f"{'on' if method.refine else 'off'}"
     )
-    print(f"[1/4] scene {seed}: generating the apartment, its teach run and object map")
-    scene = generate_scene(seed)
+    print(
+        f"[1/4] scene {seed} (version {scene_version}): generating the apartment, its teach "
+        "run and object map"
+    )
+    scene = generate_scene(seed, scene_version)
     sim, geo = Simulator(scene), Geodesic(scene)
     ep = make_episodes(seed, "imitate", 1, geodesic=geo)[0]
+    why = unmapped_goal(sim)(ep) if scene_version >= 2 else None
+    if why:
+        sim.close()
+        raise SystemExit(
+            f"scene {seed}: its first Imitate episode is unusable ({why}); pick another seed"
+        )
     map_path = map_for(ep, sim, out / "maps")
     sim.close()
     print(
@@ -106,9 +117,15 @@ def run_demo(
         f"shortest path {ep.shortest_path_length:.1f} m, map {map_path}"
     )
 
-    cfgs = service_configs(method, map_path, ep.goal_object, StackOptions(), lockstep=False)
+    stack = StackOptions(
+        structure_ids=tuple(scene.structure_ids),
+        localize="pose" if scene_version == 1 else "position",
+        scene_version=scene_version,
+    )
+    cfgs = service_configs(method, map_path, ep.goal_object, stack, lockstep=False)
     cfgs["sim"] = SimServiceConfig(
         mode="realtime",
+        scene_version=scene_version,
         camera_hz=CAMERA_HZ,
         scene_seed=seed,
         task="imitate",

@@ -16,20 +16,24 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from shared.topomap import TopoMap  # noqa: E402
 
 
-def _walls(ax, seed: int) -> bool:
+def _walls(ax, seed: int, version: int) -> bool:
     import matplotlib.patches as mpatches
 
     from services.sim.scene import generate_scene
 
-    scene = generate_scene(seed)
+    scene = generate_scene(seed, version)
     for w in scene.walls:
         ax.add_patch(mpatches.Rectangle((w.xmin, w.ymin), w.width, w.height, color="0.2", zorder=0))
     return True
 
 
-def draw_map(topo: TopoMap, path: str | Path, with_scene: bool = True) -> Path:
+def draw_map(
+    topo: TopoMap, path: str | Path, with_scene: bool = True, scene_version: int = 2
+) -> Path:
+    """The graph over a top-down view; `with_scene`: the walls of the map's scene, rebuilt
+    from its seed by the generator of `scene_version` (the map does not record it)."""
     fig, ax = plt.subplots(figsize=(8, 8), dpi=110)
-    scene = with_scene and _walls(ax, topo.scene_seed)
+    scene = with_scene and _walls(ax, topo.scene_seed, scene_version)
     xy = topo.node_point[:, :2]
     seg = np.stack([xy[topo.edge_src], xy[topo.edge_dst]], axis=1)
     zero = topo.edge_weight == 0

@@ -17,7 +17,7 @@ class ControllerConfig(ServiceConfig):
     model_config = SettingsConfigDict(env_prefix="IR_CONTROLLER_", extra="ignore")
 
     method: Literal["network", "robohop", "tango"] = "network"  # the baselines need no weights
-    weights: Path = WEIGHTS_DIR / "intentreact.pt"  # objectreact.pt runs the no-intent baseline
+    weights: Path = WEIGHTS_DIR / "v2" / "intentreact.pt"  # objectreact.pt: the no-intent baseline
     # torch intra-op threads, fixed so latency is predictable. 1, not 2: on a shared 2-core box
     # two threads oversubscribe (measured p50 56 ms vs 2.5 ms with one, bench/controller.py).
     threads: int = Field(1, ge=1, le=16)

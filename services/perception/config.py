@@ -31,10 +31,11 @@ class PerceptionConfig(ServiceConfig):
     # (segmentation network, RootSIFT association, place recognition, essential-matrix yaw)
     mode: Literal["gt", "estimated"] = "gt"
     map_path: str | None = None  # also set / changed live by a Goal message with map_path
-    # GT localisation to a map image: "position" = nearest by 2-D position only (ObjectReact's
-    # GT localiser, the paper's GT-PR); "pose" = position + heading_weight * |yaw difference|;
+    # GT localisation to a map image: "position" (the default) = nearest by 2-D position only
+    # (ObjectReact's GT localiser, the paper's GT-PR, every version-2 table); "pose" = position
+    # + heading_weight * |yaw difference| (the first benchmark's, on version-1 scenes);
     # "shared" = the image sharing the most visible instances (ties: nearest by pose).
-    localize: Literal["position", "pose", "shared"] = "pose"
+    localize: Literal["position", "pose", "shared"] = "position"
     heading_weight: float = Field(0.5, ge=0)  # metres per radian, for "pose" and "shared"
     match_window: int = Field(10, ge=0)  # map images either side of the localised one
     structure_ids: list[int] = list(STRUCTURE_IDS)  # never objects: culled like the map does

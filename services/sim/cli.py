@@ -32,7 +32,7 @@ def view(
     seed: int = typer.Option(..., "--seed", help="scene seed"),
     output: Path = typer.Option(Path("scene.png"), "-o", "--output", help="PNG to write"),
     episodes: int = typer.Option(1, help="episodes per task drawn (0: the bare scene)"),
-    version: int = typer.Option(1, "--version", help="scene generator version (1 or 2)"),
+    version: int = typer.Option(2, "--version", help="scene generator version (1 or 2)"),
 ) -> None:
     """Top-down PNG: walls, doors, objects with ids, the teach route, start and goal of each task."""
     from services.sim.scene import generate_scene
@@ -77,6 +77,7 @@ def teach(
     output: Path = typer.Option(
         Path("teach.npz"), "-o", "--output", help="traversal .npz to write"
     ),
+    version: int = typer.Option(2, "--version", help="scene generator version (1 or 2)"),
 ) -> None:
     """Render the episode's teach route at the mapping camera height into a traversal file."""
     from services.sim.geodesic import Geodesic
@@ -87,7 +88,7 @@ def teach(
 
     if task not in TASKS:
         raise typer.BadParameter(f"task {task!r} unknown; choose one of {TASKS}")
-    scene = generate_scene(seed)
+    scene = generate_scene(seed, version)
     ep = make_episodes(seed, task, index + 1, Geodesic(scene))[index]
     sim = Simulator(scene)
     path = save_traversal(

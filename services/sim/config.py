@@ -17,7 +17,7 @@ class SimServiceConfig(ServiceConfig):
 
     mode: Literal["lockstep", "realtime", "replay"] = "lockstep"
     scene_seed: int = Field(0, ge=0)  # episode loaded at start (SimReset changes it)
-    scene_version: int = Field(1, ge=1, le=2)  # procedural generator; 1 = benchmark scenes
+    scene_version: int = Field(2, ge=1, le=2)  # procedural generator: 2 HM3D-like, 1 the first
     task: str = "imitate"
     episode_index: int = Field(0, ge=0)
     heading_offset_deg: float | None = None  # rotate the start heading, e.g. 180 (Opposite)

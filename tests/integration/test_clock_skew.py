@@ -28,7 +28,9 @@ def test_episode_succeeds_with_the_offboard_clock_off(offset_s, tmp_path):
     )
     for name in ("planner", "controller"):
         cfgs[name] = cfgs[name].model_copy(update={"clock_offset_s": offset_s})
-    cfgs["sim"] = SimServiceConfig(mode="realtime", scene_seed=SEED, task="imitate", max_steps=600)
+    cfgs["sim"] = SimServiceConfig(
+        mode="realtime", scene_version=1, scene_seed=SEED, task="imitate", max_steps=600
+    )
     stats: dict[str, ServiceStats] = {}
 
     def on_stats(_key: str, payload: bytes) -> None:

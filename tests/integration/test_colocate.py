@@ -27,7 +27,9 @@ def test_colocated_services_drive_an_episode(tmp_path):
     cfgs = service_configs(
         methods.get("intentreact"), map_path, ep.goal_object, StackOptions(), lockstep=False
     )
-    cfgs["sim"] = SimServiceConfig(mode="realtime", scene_seed=SEED, task="imitate", max_steps=3000)
+    cfgs["sim"] = SimServiceConfig(
+        mode="realtime", scene_version=1, scene_seed=SEED, task="imitate", max_steps=3000
+    )
     stats: dict[str, ServiceStats] = {}
 
     def on_stats(_k: str, payload: bytes) -> None:

@@ -28,7 +28,9 @@ def _configs(seed: int, tmp_path):
     cfgs = service_configs(
         methods.get("intentreact"), map_path, ep.goal_object, StackOptions(), lockstep=False
     )
-    cfgs["sim"] = SimServiceConfig(mode="realtime", scene_seed=seed, max_steps=3000)
+    cfgs["sim"] = SimServiceConfig(
+        mode="realtime", scene_version=1, scene_seed=seed, max_steps=3000
+    )
     return cfgs
 
 

@@ -40,7 +40,9 @@ def test_kill_each_service_during_an_episode(tmp_path):
     cfgs = service_configs(
         methods.get("intentreact"), map_path, ep.goal_object, StackOptions(), lockstep=False
     )
-    cfgs["sim"] = SimServiceConfig(mode="realtime", scene_seed=SEED, task="imitate", max_steps=3000)
+    cfgs["sim"] = SimServiceConfig(
+        mode="realtime", scene_version=1, scene_seed=SEED, task="imitate", max_steps=3000
+    )
     log = tmp_path / "services.log"
     truths = Truths()
     figures = {}

@@ -127,7 +127,9 @@ def test_robot_and_offboard_hosts_over_a_tls_link(tmp_path):
     cfgs = service_configs(
         methods.get("intentreact"), map_path, ep.goal_object, StackOptions(), lockstep=False
     )
-    cfgs["sim"] = SimServiceConfig(mode="realtime", scene_seed=SEED, task="imitate", max_steps=3000)
+    cfgs["sim"] = SimServiceConfig(
+        mode="realtime", scene_version=1, scene_seed=SEED, task="imitate", max_steps=3000
+    )
     robot_id = "split0"
     env = {"IR_ROBOT_ID": robot_id, "IR_SECRETS_DIR": str(secrets)}
     for cfg in cfgs.values():

@@ -9,9 +9,9 @@ import pytest
 from scipy.sparse.csgraph import connected_components
 from typer.testing import CliRunner
 
+from intentreact.cli import build_app
 from services.perception.config import PerceptionConfig
 from services.perception.logic import PerceptionLogic
-from services.planner.cli import map_app
 from services.planner.config import PlannerConfig
 from services.planner.logic import PlannerLogic
 from services.sim.episodes import make_episodes
@@ -45,7 +45,7 @@ def built(world, tmp_path_factory):
     d = tmp_path_factory.mktemp("sim")
     trav = save_traversal(d / "teach.npz", teach)
     out = d / "teach.map"
-    r = CliRunner().invoke(map_app, ["build", str(trav), "-o", str(out)])
+    r = CliRunner().invoke(build_app(), ["map", "build", str(trav), "-o", str(out)])
     assert r.exit_code == 0, r.output
     return str(out), load_map(out)
 
@@ -157,3 +157,16 @@ def test_categories_travel_from_the_sim_to_the_map_and_resolve_a_goal(world, bui
     if shared_cat is not None:
         with pytest.raises(ValueError, match="choose one with --object"):
             resolve_goal(topo, None, shared_cat)
+
+
+def test_map_show_draws_the_walls_of_the_scene_version_asked(built, tmp_path):
+    path, _ = built
+    pngs = []
+    for version in ("1", "2"):
+        out = tmp_path / f"v{version}.png"
+        r = CliRunner().invoke(
+            build_app(), ["map", "show", path, "-o", str(out), "--scene-version", version]
+        )
+        assert r.exit_code == 0, r.output
+        pngs.append(out.read_bytes())
+    assert pngs[0] != pngs[1]  # another generator, other walls under the same graph

@@ -42,7 +42,7 @@ def test_the_error_is_about_sigma_and_never_reverses_a_command() -> None:
 
 
 def drive(base_error: float) -> tuple[np.ndarray, SimTruth]:
-    lg = SimLogic(SimServiceConfig(width=80, height=60, base_error=base_error))
+    lg = SimLogic(SimServiceConfig(width=80, height=60, base_error=base_error, scene_version=1))
     out = dict(lg.tick(0.0))
     for i in range(10):
         cmd = VelocityCommand(robot_id="robot0", seq=out[keys.FRAME].seq, v=0.3, w=0.1)

@@ -89,10 +89,10 @@ def test_version_switch_names_bad_values(monkeypatch: pytest.MonkeyPatch) -> Non
         generate_scene(0, version=3)
     with pytest.raises(ValueError, match="scene_version=7"):
         SimConfig(scene_version=7)
-    monkeypatch.setenv("IR_SIM_SCENE_VERSION", "2")
-    assert SimServiceConfig().scene_version == 2
-    monkeypatch.delenv("IR_SIM_SCENE_VERSION")
+    monkeypatch.setenv("IR_SIM_SCENE_VERSION", "1")
     assert SimServiceConfig().scene_version == 1
+    monkeypatch.delenv("IR_SIM_SCENE_VERSION")
+    assert SimServiceConfig().scene_version == 2  # the HM3D-like scenes unless told
 
 
 def test_version_2_is_deterministic() -> None:

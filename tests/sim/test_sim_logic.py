@@ -11,7 +11,7 @@ from shared.service import Reject
 
 
 def logic(**kw) -> SimLogic:
-    return SimLogic(SimServiceConfig(width=80, height=60, **kw))
+    return SimLogic(SimServiceConfig(width=80, height=60, **kw, scene_version=1))
 
 
 def frame_of(out) -> tuple[CameraFrame, SimTruth]:

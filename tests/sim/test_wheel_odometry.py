@@ -15,7 +15,7 @@ from shared.odometry import arc, relative
 
 
 def drive(**cfg) -> list[list[tuple[str, object]]]:
-    lg = SimLogic(SimServiceConfig(width=80, height=60, **cfg))
+    lg = SimLogic(SimServiceConfig(width=80, height=60, **cfg, scene_version=1))
     outs = [lg.tick(0.0)]
     for i in range(12):
         frame = dict(outs[-1])[keys.FRAME]
