@@ -8,7 +8,7 @@ import torch
 
 from services.controller.config import ControllerConfig
 from services.controller.logic import ControllerLogic
-from services.controller.model import ModelConfig, WaypointNet
+from services.controller.model import ModelConfig, WaypointNet, load_checkpoint
 from shared import keys
 from shared.messages import Guidance, Intent, IntentSelect, Waypoints
 from shared.service import Reject
@@ -180,3 +180,10 @@ def test_an_unmeasured_heading_turns_an_intent_method_on_the_spot(logic):
     plain = ControllerLogic(ControllerConfig(method="robohop"))
     g.heading_known = False
     assert not (run(plain, g).waypoints == SEARCH_WAYPOINT).all()
+
+
+def test_the_default_weights_are_the_shipped_version_2_network(monkeypatch):
+    monkeypatch.delenv("IR_CONTROLLER_WEIGHTS", raising=False)
+    w = ControllerConfig().weights
+    assert w.parent.name == "v2" and w.name == "intentreact.pt" and w.is_file()
+    assert load_checkpoint(w).config.conditioning != "none"  # the intent-conditioned net

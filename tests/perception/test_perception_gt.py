@@ -125,3 +125,10 @@ def test_goal_with_map_path_switches_map(teach, map_file):
     assert lg.handle(keys.GOAL, Goal(object_id=12, map_path=map_file), now=0) == []
     ((_, obj),) = lg.handle(keys.FRAME, frame_at(teach, teach.poses[3]), now=0)
     assert obj.localized_image == 3 and any(obj.matched_nodes)
+
+
+def test_gt_localisation_is_by_position_unless_told(monkeypatch):
+    monkeypatch.delenv("IR_PERCEPTION_LOCALIZE", raising=False)
+    assert PerceptionConfig().localize == "position"  # the paper's GT-PR
+    monkeypatch.setenv("IR_PERCEPTION_LOCALIZE", "pose")
+    assert PerceptionConfig().localize == "pose"
