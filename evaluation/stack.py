@@ -87,13 +87,14 @@ def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
     return path
 
 
-def imitate_map(seed: int, cache_dir: Path) -> tuple[Episode, Path]:
-    """Scene `seed`'s first imitate episode and its teach-run map (built on first use)."""
+def imitate_map(seed: int, cache_dir: Path, version: int = 1) -> tuple[Episode, Path]:
+    """Scene `seed`'s first imitate episode and its teach-run map (built on first use), in
+    the scenes of generator `version`."""
     from services.sim.episodes import make_episodes
     from services.sim.geodesic import Geodesic
     from services.sim.scene import generate_scene
 
-    scene = generate_scene(seed)
+    scene = generate_scene(seed, version)
     sim = Simulator(scene)
     try:
         ep = make_episodes(seed, "imitate", 1, geodesic=Geodesic(scene))[0]

@@ -27,7 +27,7 @@ from tests.integration.support import Truths
 REPO = COMPOSE.parent
 SCRIPT = REPO / "scripts" / "containers.sh"
 LOCAL = REPO / "containers" / "compose.local.yml"
-SEED = 100001  # an imitate episode of about 17 s of robot time
+SEED = 100001  # a version-2 imitate episode of 6.3 m
 SERVICES = {"perception", "planner", "controller", "safety", "sim"}
 ROUTER = "tcp/127.0.0.1:7447"
 
@@ -90,10 +90,11 @@ def _back(bus: Bus, service: str, timeout: float) -> float:
 
 
 def _test_files(tmp_path: Path) -> Path:
-    """The episode's map in a data folder for the containers, and the overrides that use it."""
+    """The episode's map in a data folder for the containers, and the overrides that use it:
+    the compose stack's own defaults, version-2 scenes and the weights trained on them."""
     from evaluation.stack import imitate_map
 
-    ep, map_path = imitate_map(SEED, tmp_path / "maps")
+    ep, map_path = imitate_map(SEED, tmp_path / "maps", version=2)
     data = tmp_path / "data"
     data.mkdir()
     shutil.copy(map_path, data / "map.irmap")
