@@ -255,8 +255,12 @@ def map_show(
     map_path: Path = typer.Argument(..., help="map file"),
     output: Path = typer.Option(Path("map.png"), "-o", "--output", help="PNG to write"),
     scene: bool = typer.Option(True, help="draw the scene walls (rebuilt from the map's seed)"),
-    scene_version: int = typer.Option(
-        2, min=1, max=2, help="the generator the map's scene came from (2 unless told)"
+    scene_version: int | None = typer.Option(
+        None,
+        min=1,
+        max=2,
+        help="the generator of the map's scene (default: the one the map records; 2 for a "
+        "map that records none)",
     ),
 ) -> None:
     """Draw the graph over a top-down view."""
@@ -268,7 +272,14 @@ def map_show(
         topo = load_map(map_path)
     except MapError as e:
         raise SystemExit(str(e)) from e
-    typer.echo(f"wrote {draw_map(topo, output, with_scene=scene, scene_version=scene_version)}")
+    version = scene_version or topo.scene_version
+    if scene and not version:
+        version = 2
+        typer.echo(
+            f"{map_path} does not record its scene's generator: drawing version-2 walls "
+            "(--scene-version 1 for the first generator's)"
+        )
+    typer.echo(f"wrote {draw_map(topo, output, with_scene=scene, scene_version=version)}")
 
 
 def map_build(

@@ -88,6 +88,7 @@ def save_map(topo: TopoMap, path: str | Path) -> Path:
             "builder_version": topo.builder_version,
             "source": topo.source,
             "categories": {str(k): v for k, v in topo.categories.items()},
+            "scene_version": topo.scene_version,
         },
         "arrays": arrays,
     }
@@ -131,6 +132,7 @@ def load_map(path: str | Path) -> TopoMap:
             builder_version=str(meta["builder_version"]),
             source=str(path),
             categories={int(k): str(v) for k, v in meta.get("categories", {}).items()},
+            scene_version=int(meta.get("scene_version", 0)),
         )
     except (KeyError, TypeError, IndexError) as exc:
         raise MapError(f"map file {path}: missing field {exc}; rebuild the map") from exc

@@ -72,6 +72,7 @@ class TopoMap:
     builder_version: str = BUILDER_VERSION
     source: str = ""  # traversal file it was built from, for messages
     categories: dict[int, str] = field(default_factory=dict)  # object id -> name, when known
+    scene_version: int = 0  # the simulator scene's generator version; 0: unknown / real camera
     _by_image: list[np.ndarray] | None = field(default=None, repr=False, compare=False)
 
     @property

@@ -1,7 +1,7 @@
 """Traversal file: the frames of a teach run (sim or real robot) that the map builder reads.
 
 Format (docs/architecture.md): version, rgb, depth, instances, poses, intrinsics,
-camera_height, scene_seed, as one `.npz`. Loaded with allow_pickle=False; any problem raises
+camera_height, scene_seed (optional: categories, scene_version), as one `.npz`. Loaded with allow_pickle=False; any problem raises
 TraversalError naming the file.
 """
 
@@ -35,6 +35,9 @@ class Traversal:
     # instance id -> category name, when the source knows it (the simulator does; a real
     # camera without a classifier does not); optional in the file, {} when absent
     categories: dict[int, str] = field(default_factory=dict)
+    # the simulator's scene generator version (1, 2); 0: not a simulator scene, or a file
+    # written before traversals recorded it
+    scene_version: int = 0
 
 
 _DTYPES = {
@@ -60,6 +63,7 @@ def save_traversal(path: str | Path, trav: Traversal) -> Path:
             camera_height=np.float64(trav.camera_height),
             scene_seed=np.int64(trav.scene_seed),
             categories=np.array(json.dumps({str(k): v for k, v in trav.categories.items()})),
+            scene_version=np.int64(trav.scene_version),
         )
     except OSError as e:
         raise TraversalError(f"cannot write traversal {path}: {e}") from e
@@ -114,6 +118,7 @@ def load_traversal(path: str | Path) -> Traversal:
         int(data["scene_seed"]),
         int(data["version"]),
         _categories(data.get("categories"), path),
+        int(data["scene_version"]) if "scene_version" in data else 0,
     )
 
 

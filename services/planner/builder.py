@@ -297,6 +297,7 @@ def build_map(
             for i in set(instances)
             if (name := getattr(traversal, "categories", {}).get(int(i))) is not None
         },
+        scene_version=int(getattr(traversal, "scene_version", 0)),
     )
     topo.check()
     return topo

@@ -67,6 +67,7 @@ def render_traversal(
         camera_height=float(h),
         scene_seed=int(sim.scene.seed),
         categories=dict(sim.scene.categories),
+        scene_version=int(sim.scene.version),
     )
 
 

@@ -136,6 +136,9 @@ def test_save_load_round_trip(tmp_path, topo):
     np.testing.assert_array_equal(back.mask(5), topo.mask(5))
     assert back.intrinsics == topo.intrinsics and back.camera_height == topo.camera_height
     assert back.scene_seed == topo.scene_seed and back.builder_version == topo.builder_version
+    assert back.scene_version == topo.scene_version
+    topo.scene_version = 2
+    assert load_map(save_map(topo, tmp_path / "v2.map")).scene_version == 2
 
 
 def test_corrupt_file_names_the_file(tmp_path, topo):

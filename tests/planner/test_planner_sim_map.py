@@ -170,3 +170,13 @@ def test_map_show_draws_the_walls_of_the_scene_version_asked(built, tmp_path):
         assert r.exit_code == 0, r.output
         pngs.append(out.read_bytes())
     assert pngs[0] != pngs[1]  # another generator, other walls under the same graph
+    # without the flag: the generator the map records (its traversal's, version 1 here)
+    out = tmp_path / "recorded.png"
+    r = CliRunner().invoke(build_app(), ["map", "show", path, "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert out.read_bytes() == pngs[0] and "does not record" not in r.output
+
+
+def test_the_map_records_the_scene_version_of_its_teach_run(world, built):
+    _, _, _, teach = world
+    assert teach.scene_version == 1 and built[1].scene_version == 1

@@ -150,6 +150,12 @@ def test_traversal_round_trip_and_errors(tmp_path, room_sim: Simulator) -> None:
     back = load_traversal(path)
     assert np.array_equal(back.depth, trav.depth) and np.array_equal(back.instances, trav.instances)
     assert back.scene_seed == 0 and back.intrinsics.shape == (4,)
+    assert back.scene_version == trav.scene_version == room_sim.scene.version
+    # a file written before traversals recorded the generator reads as unknown (0)
+    with np.load(path) as z:
+        old = {k: z[k] for k in z.files if k != "scene_version"}
+    np.savez(tmp_path / "old.npz", **old)
+    assert load_traversal(tmp_path / "old.npz").scene_version == 0
     bad = tmp_path / "bad.npz"
     np.savez(bad, version=np.int64(1), rgb=trav.rgb)
     with pytest.raises(TraversalError, match="bad.npz"):
