@@ -52,8 +52,8 @@ def refinement_defaults(
     with it, so it keeps the escape its tables were made with. The free path toward an
     intent up to 120 deg off straight ahead, not 90: with GT perception SR +2.6 [+1.4, +4.0],
     SPL +2.7 [+1.7, +3.8] over 940-999 x 3, and at 30 deg of intent noise SPL +9.1 [+5.7,
-    +12.7]; estimated perception and version-1 scenes were not run with it and keep the 90
-    their tables were made with."""
+    +12.7]; estimated perception (VLAD-PR at 120: SR +2.1 [-2.8, +6.9], SPL +2.0 [-1.4, +5.7]
+    over 900-935) and version-1 scenes keep the 90 their tables were made with."""
     from evaluation.stack import behind_waypoint_deg
 
     gt = perception != "estimated"

@@ -64,7 +64,8 @@ def behind_waypoint_deg(gt_perception: bool, scene_version: int) -> float:
     """The range of the free path toward the intent behind a waypoint a lock-step run uses
     unless told: the safety layer's default where it was chosen (GT perception, version-2
     scenes), the range before it elsewhere (version-1 scenes: 6 of 9 Opposite-180 episodes of
-    170-178 against 7 at 90; estimated perception: not run with it)."""
+    170-178 against 7 at 90; estimated perception with VLAD-PR: SR +2.1 [-2.8, +6.9], SPL +2.0
+    [-1.4, +5.7] over 900-935, no interval excluding 0)."""
     if gt_perception and scene_version >= 2:
         return BEHIND_WAYPOINT_DEG
     return BEHIND_WAYPOINT_DEG_BEFORE
