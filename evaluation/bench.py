@@ -201,9 +201,9 @@ class BenchOptions:
 
     @property
     def localizer(self) -> str:
-        if self.localize is not None:
-            return self.localize
-        return "pose" if self.scene_version == 1 else "position"
+        from evaluation.stack import default_localizer
+
+        return self.localize if self.localize is not None else default_localizer(self.scene_version)
 
 
 class _Worker:

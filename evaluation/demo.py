@@ -75,13 +75,10 @@ def run_demo(
 ) -> dict:
     from evaluation import methods
     from evaluation.session import SERVICES, StackSession
-    from evaluation.stack import StackOptions, map_for, service_configs
+    from evaluation.stack import StackOptions, default_localizer, imitate_map, service_configs
     from services.sim.config import SimServiceConfig
-    from services.sim.episodes import make_episodes
-    from services.sim.geodesic import Geodesic
     from services.sim.scene import generate_scene
-    from services.sim.traversal import unmapped_goal
-    from services.sim.world import Simulator
+    from shared.mapfile import load_map
 
     method = methods.get(method_name)
     if method.controller != "network":
@@ -101,17 +98,13 @@ def run_demo(
         f"[1/4] scene {seed} (version {scene_version}): generating the apartment, its teach "
         "run and object map"
     )
-    scene = generate_scene(seed, scene_version)
-    sim, geo = Simulator(scene), Geodesic(scene)
-    ep = make_episodes(seed, "imitate", 1, geodesic=geo)[0]
-    why = unmapped_goal(sim)(ep) if scene_version >= 2 else None
-    if why:
-        sim.close()
+    scene = generate_scene(seed, scene_version)  # for its structure ids and the pictures
+    ep, map_path = imitate_map(seed, out / "maps", scene_version)
+    if ep.goal_object not in load_map(map_path).node_instance:
         raise SystemExit(
-            f"scene {seed}: its first Imitate episode is unusable ({why}); pick another seed"
+            f"scene {seed}: no teach frame of its first Imitate episode images the goal object "
+            f"{ep.goal_object}, so the map has no node to plan to; pick another seed"
         )
-    map_path = map_for(ep, sim, out / "maps")
-    sim.close()
     print(
         f"      goal object {ep.goal_object} ({scene.object_by_id(ep.goal_object).category}), "
         f"shortest path {ep.shortest_path_length:.1f} m, map {map_path}"
@@ -119,7 +112,7 @@ def run_demo(
 
     stack = StackOptions(
         structure_ids=tuple(scene.structure_ids),
-        localize="pose" if scene_version == 1 else "position",
+        localize=default_localizer(scene_version),
         scene_version=scene_version,
     )
     cfgs = service_configs(method, map_path, ep.goal_object, stack, lockstep=False)

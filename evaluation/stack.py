@@ -71,6 +71,12 @@ def behind_waypoint_deg(gt_perception: bool, scene_version: int) -> float:
     return BEHIND_WAYPOINT_DEG_BEFORE
 
 
+def default_localizer(scene_version: int) -> str:
+    """GT perception's localiser unless told: the heading-weighted one the version-1 tables
+    were made with, the paper's position-only GT-PR on every later generator's scenes."""
+    return "pose" if scene_version == 1 else "position"
+
+
 def map_for(ep: Episode, sim: Simulator, cache_dir: Path) -> Path:
     """The episode's teach-run map, built from a rendered traversal on first use; the scene's
     structure ids (its generator version's) are culled from the graph."""
