@@ -26,7 +26,6 @@ from services.safety.config import (
     ESCAPE_MEMORY_S,
     ESCAPE_TOWARD,
     ESCAPE_WAIT,
-    PATH_FALLBACK,
     BehindWaypoint,
     EscapeToward,
 )
@@ -53,8 +52,12 @@ def refinement_defaults(
     intent up to 120 deg off straight ahead, not 90: with GT perception SR +2.6 [+1.4, +4.0],
     SPL +2.7 [+1.7, +3.8] over 940-999 x 3, and at 30 deg of intent noise SPL +9.1 [+5.7,
     +12.7]; estimated perception (VLAD-PR at 120: SR +2.1 [-2.8, +6.9], SPL +2.0 [-1.4, +5.7]
-    over 900-935) and version-1 scenes keep the 90 their tables were made with."""
-    from evaluation.stack import behind_waypoint_deg
+    over 900-935) and version-1 scenes keep the 90 their tables were made with. The
+    free-path fallback before the side search rather than only where the robot would turn on
+    the spot: with GT perception on version-2 scenes SR +1.1 [+0.0, +2.2], SPL +2.2 [+1.2,
+    +3.2] over 940-999 x 3, SR +0.0, SPL +1.6 [+0.4, +2.7] over 900-939 x 3; elsewhere it
+    was not run, so the fallback stays where it was."""
+    from evaluation.stack import behind_waypoint_deg, path_fallback
 
     gt = perception != "estimated"
     common = {
@@ -63,7 +66,11 @@ def refinement_defaults(
     }
     if (perception, place) == ("estimated", "gt"):
         return {"path_fallback": "off", "behind_waypoint": "rotate", **common}
-    return {"path_fallback": PATH_FALLBACK, "behind_waypoint": BEHIND_WAYPOINT, **common}
+    return {
+        "path_fallback": path_fallback(gt, scene_version),
+        "behind_waypoint": BEHIND_WAYPOINT,
+        **common,
+    }
 
 
 @dataclass(frozen=True)

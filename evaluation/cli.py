@@ -21,6 +21,7 @@ from services.safety.config import (
     ESCAPE_MEMORY_S,
     ESCAPE_TOWARD,
     PATH_FALLBACK,
+    PATH_FALLBACK_BEFORE,
 )
 from services.sim.base_error import MAX_SIGMA
 from shared.conventions import EVAL_SEED_START, parse_seeds
@@ -96,7 +97,8 @@ def bench(
         help="the BEV refinement's free-path fallback toward the intent "
         "(IR_SAFETY_PATH_FALLBACK): stuck (where the robot would turn on the spot), blocked "
         "(before the side search) or off (the paper's refinement alone); default: off with "
-        f"--perception estimated --place gt, {PATH_FALLBACK} otherwise",
+        f"--perception estimated --place gt, {PATH_FALLBACK} with GT perception on version-2 "
+        f"scenes, {PATH_FALLBACK_BEFORE} otherwise",
     ),
     trapped: str = typer.Option(
         "stop",

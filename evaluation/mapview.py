@@ -28,10 +28,11 @@ def _walls(ax, seed: int, version: int) -> bool:
 
 
 def draw_map(
-    topo: TopoMap, path: str | Path, with_scene: bool = True, scene_version: int = 2
+    topo: TopoMap, path: str | Path, *, scene_version: int, with_scene: bool = True
 ) -> Path:
     """The graph over a top-down view; `with_scene`: the walls of the map's scene, rebuilt
-    from its seed by the generator of `scene_version` (the map does not record it)."""
+    from its seed by the generator of `scene_version` (the caller decides it: a map made
+    before maps recorded theirs says 0)."""
     fig, ax = plt.subplots(figsize=(8, 8), dpi=110)
     scene = with_scene and _walls(ax, topo.scene_seed, scene_version)
     xy = topo.node_point[:, :2]

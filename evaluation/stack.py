@@ -23,6 +23,7 @@ from services.safety.config import (
     ESCAPE_TURNS,
     ESCAPE_WAIT,
     PATH_FALLBACK,
+    PATH_FALLBACK_BEFORE,
     SafetyConfig,
 )
 from services.safety.logic import SafetyLogic
@@ -47,8 +48,9 @@ class StackOptions:
     track: str = TRACK  # VLAD-PR's position between PnP fixes: "odometry" or "off"
     reproject: bool = REPROJECT  # VLAD-PR tracked: unmatched masks take projected map objects
     gate: bool = GATE  # VLAD-PR tracked: a fix that jumps waits for others to confirm it
-    # the refinement's free-path fallback (methods that refine): "off" = the paper's alone
-    path_fallback: str = PATH_FALLBACK
+    # the refinement's free-path fallback (methods that refine): "off" = the paper's alone;
+    # None: `path_fallback(perception == "gt", scene_version)`
+    path_fallback: str | None = None
     trapped: str = "stop"  # the refinement with nothing free anywhere: stop or turn
     behind_waypoint: str = BEHIND_WAYPOINT  # a waypoint behind, intent ahead: path | rotate
     # "ahead": within +-this of straight on; None: `behind_waypoint_deg(True, scene_version)`
@@ -69,6 +71,16 @@ def behind_waypoint_deg(gt_perception: bool, scene_version: int) -> float:
     if gt_perception and scene_version >= 2:
         return BEHIND_WAYPOINT_DEG
     return BEHIND_WAYPOINT_DEG_BEFORE
+
+
+def path_fallback(gt_perception: bool, scene_version: int) -> str:
+    """The refinement's free-path fallback a lock-step run uses unless told: the safety
+    layer's default where it was chosen (before the side search; GT perception, version-2
+    scenes), the one before it elsewhere (only where the robot would turn on the spot: the
+    version-1 tables and the estimated-perception VLAD-PR row were made with it)."""
+    if gt_perception and scene_version >= 2:
+        return PATH_FALLBACK
+    return PATH_FALLBACK_BEFORE
 
 
 def default_localizer(scene_version: int) -> str:
@@ -159,7 +171,11 @@ def service_settings(
         # lock-step episodes of a method that does not refine read no grid (no operator
         # drives, nobody watches the published one): not built, the same commands
         "build_bev": method.refine or not lockstep,
-        "path_fallback": opts.path_fallback,
+        "path_fallback": (
+            path_fallback(not estimated, opts.scene_version)
+            if opts.path_fallback is None
+            else opts.path_fallback
+        ),
         "trapped": opts.trapped,
         "behind_waypoint": opts.behind_waypoint,
         "behind_waypoint_deg": (

@@ -13,7 +13,11 @@ from shared.service import ServiceConfig
 ESCAPE_TURNS = 1.0  # the spin escape's default trigger: one full turn on the spot
 ESCAPE_TOWARD = "path"  # where the spin escape heads by default (SafetyConfig.escape_toward)
 ESCAPE_MEMORY_S = 20.0  # how long the path escape remembers seen floor (escape_memory_s)
-PATH_FALLBACK = "stuck"  # the refinement's free-path fallback by default (path_fallback)
+# the refinement's free-path fallback by default (path_fallback), chosen on version-2 scenes
+# with GT perception; the one before, which the lock-step stack keeps on version-1 scenes and
+# with estimated perception (VLAD-PR; GT-PR runs without it)
+PATH_FALLBACK = "blocked"
+PATH_FALLBACK_BEFORE = "stuck"
 BEHIND_WAYPOINT = "path"  # a waypoint behind the robot, by default (behind_waypoint)
 # how far off straight ahead the intent may lie for it (behind_waypoint_deg), chosen on
 # version-2 scenes; the range before, which the lock-step stack keeps on version-1 scenes and
@@ -62,11 +66,12 @@ class SafetyConfig(ServiceConfig):
     min_distance: float = Field(0.4, gt=0)  # shorter refined waypoints trigger the side search
     search_deg: float = Field(60.0, ge=0, le=180)
     search_step_deg: float = Field(5.0, gt=0)
-    # the free BEV path toward the intent (`path_toward`), tried where the robot would turn
-    # on the spot ("stuck", the default: SPL +2.6 [+0.8, +4.4] at SR +0.0 paired over 720
-    # fresh validation episodes, +2.5 [+0.3, +4.7] at SR -0.4 over 480 others, no contact),
-    # or before the side search ("blocked": SR -3.3 [-6.2, -0.4] over the 480); "off": the
-    # paper's refinement alone
+    # the free BEV path toward the intent (`path_toward`), tried before the side search
+    # ("blocked", the default: against "stuck" SR +1.1 [+0.0, +2.2], SPL +2.2 [+1.2, +3.2]
+    # paired over 720 validation episodes, SR +0.0 [-1.2, +1.2], SPL +1.6 [+0.4, +2.7] over
+    # 480 others, no contact; before the spin escape existed SR -3.3 [-6.2, -0.4] over 480)
+    # or only where the robot would turn on the spot ("stuck": against "off" SPL +2.6 [+0.8,
+    # +4.4] at SR +0.0 over 720); "off": the paper's refinement alone
     path_fallback: Literal["off", "stuck", "blocked"] = PATH_FALLBACK
     # nothing free in any direction: "stop" holds still until the view changes (the paper's
     # refinement); "turn" turns on the spot toward the intent instead

@@ -8,11 +8,12 @@ over the free cells can: it goes through the opening when that brings the robot 
 point the controller asked for. The point to steer at is chosen on the same cells, so it may
 lie on unseen floor beside the robot; only the arc the base then drives is checked against the
 grid as seen: at the slowed speed the arc check looks a few centimetres ahead, and a base
-steered this way before the side search ("blocked", before the spin escape existed) crept
+steered this way before the side search ("blocked"), before the spin escape existed, crept
 along walls it only remembered in 9 of 972 evaluation episodes. Tried only where the robot
-would otherwise turn on the spot ("stuck", the default) it touched nothing in 1,200
-validation episodes and a wall in 1 of 972 evaluation episodes, and shortens the paths of
-successes (README, "The free-path fallback")."""
+would otherwise turn on the spot ("stuck") it touched nothing in 1,200 validation episodes
+and a wall in 1 of 972 evaluation episodes. With the spin escape and its floor memory,
+"blocked" (the default on version-2 scenes) touched nothing in 1,380 validation episodes and
+shortens the paths of successes further (README, "The free-path fallback")."""
 
 from __future__ import annotations
 

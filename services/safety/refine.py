@@ -12,7 +12,7 @@ Order of preference, so the controller's intent survives wherever it is safe:
    (a detour) instead: turning toward it would not move the robot at all.
 Optionally (`path_fallback`), the shortest free path on the grid toward the waypoint's
 direction, or the one given (`toward`: the safety service passes the intent's), is tried
-before step 4 ("stuck", the service's default) or before step 3 ("blocked"): it finds the
+before step 4 ("stuck") or before step 3 ("blocked", the service's default): it finds the
 opening beside a door jamb that no straight direction near the waypoint reaches. These
 parameters' own default, "off", is the paper's refinement alone.
 Waypoints with x <= 0 ask for no forward motion (the control law gives v = 0); they pass

@@ -30,9 +30,9 @@ def test_version_2_rows_and_maps(worker, tmp_path, monkeypatch):
         assert r["scene_version"] == 2 and r["localize"] == "position"
         assert 1 <= r["steps"] <= 15
     assert "weights" not in rows[0] and rows[1]["weights"] == "weights/v2/intentreact.pt"
-    # the free-path fallback where the robot would turn on the spot is on by default and
+    # the free-path fallback before the side search is on by default on version-2 scenes and
     # named on the rows of methods that refine
-    assert "path_fallback" not in rows[0] and rows[1]["path_fallback"] == "stuck"
+    assert "path_fallback" not in rows[0] and rows[1]["path_fallback"] == "blocked"
     # the spin escape is on by default and named on the rows of methods that refine, with
     # where it heads (rows of the first escape, toward the most open direction, lack that)
     assert "escape" not in rows[0] and rows[1]["escape"] is True
@@ -125,19 +125,20 @@ def test_results_of_another_regime_are_not_resumed(tmp_path):
 
 
 def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
-    assert BenchOptions(out_dir=tmp_path, scene_version=2).path_fallback == "stuck"
+    assert BenchOptions(out_dir=tmp_path, scene_version=2).path_fallback == "blocked"
+    assert BenchOptions(out_dir=tmp_path, scene_version=1).path_fallback == "stuck"
     with pytest.raises(ValueError, match="path_fallback='always'"):
         BenchOptions(out_dir=tmp_path, path_fallback="always")
     results = tmp_path / "results.jsonl"
     regime = {"scene_version": 2, "localize": "position"}
     rows = [
         {"key": "t", "method": "tango", **regime},  # no refinement: any fallback may resume
-        # the fallback where the robot would turn on the spot + the escape along the free
-        # path (today's defaults)
+        # the fallback before the side search + the escape along the free path (today's
+        # defaults on version-2 scenes)
         {
             "key": "i",
             "method": "intentreact",
-            "path_fallback": "stuck",
+            "path_fallback": "blocked",
             "escape": True,
             "escape_toward": "path",
             "escape_memory_s": 20.0,
@@ -150,17 +151,17 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     ]
     results.write_text("".join(json.dumps(r) + "\n" for r in rows))
     assert done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2)) == {"t", "i", "e"}
-    blocked = BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="blocked")
+    stuck = BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="stuck")
     with pytest.raises(
-        SystemExit, match="with path fallback 'stuck', this run with path fallback 'blocked'"
+        SystemExit, match="with path fallback 'blocked', this run with path fallback 'stuck'"
     ):
-        done_keys(results, blocked)
+        done_keys(results, stuck)
     paper = tmp_path / "paper.jsonl"  # the paper's refinement alone: rows name no fallback
     row = {"key": "p", "method": "intentreact", "escape": True, "escape_toward": "path"}
     row |= {"escape_wait": True, "behind_waypoint": "path", "behind_waypoint_deg": 120.0}
     paper.write_text(json.dumps(row | {"escape_memory_s": 20.0, **regime}) + "\n")
     with pytest.raises(
-        SystemExit, match="with path fallback 'off', this run with path fallback 'stuck'"
+        SystemExit, match="with path fallback 'off', this run with path fallback 'blocked'"
     ):
         done_keys(paper, BenchOptions(out_dir=tmp_path, scene_version=2))
     assert done_keys(paper, BenchOptions(out_dir=tmp_path, scene_version=2, path_fallback="off"))
@@ -171,7 +172,7 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     ):
         done_keys(results, BenchOptions(out_dir=tmp_path, scene_version=2, escape=False))
     older = tmp_path / "older.jsonl"
-    refined = {"path_fallback": "stuck", "behind_waypoint": "path", **regime}
+    refined = {"path_fallback": "blocked", "behind_waypoint": "path", **regime}
     refined["behind_waypoint_deg"] = 120.0
     older.write_text(json.dumps({"key": "o", "method": "intentreact", **refined}) + "\n")
     with pytest.raises(
@@ -266,6 +267,13 @@ def test_rows_refined_another_way_are_not_resumed(tmp_path, monkeypatch):
     monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "off")  # the bench's setting wins
     cfgs = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, StackOptions())
     assert cfgs["safety"].path_fallback == "stuck" and cfgs["safety"].path_toward == "intent"
+    # version-2 scenes with GT perception: before the side search (where it was chosen)
+    v2 = StackOptions(scene_version=2, localize="position")
+    cfgs2 = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, v2)
+    assert cfgs2["safety"].path_fallback == "blocked"
+    v2_est = StackOptions(scene_version=2, perception="estimated")
+    cfgs2 = service_configs(methods.get("intentreact"), tmp_path / "m.irmap", 1, v2_est)
+    assert cfgs2["safety"].path_fallback == "stuck"
     assert cfgs["safety"].escape_turns == 1.0 and cfgs["safety"].escape_toward == "path"
     assert cfgs["safety"].escape_memory_s == 20.0 and cfgs["safety"].behind_waypoint == "path"
     cfgs = service_configs(

@@ -88,7 +88,7 @@ def test_each_perception_regime_has_its_own_fallback_default(tmp_path, monkeypat
     est = {"out_dir": tmp_path, "scene_version": 2, "perception": "estimated"}
     assert BenchOptions(**est, place="gt").path_fallback == "off"
     assert BenchOptions(**est, place="vlad").path_fallback == "stuck"
-    assert BenchOptions(out_dir=tmp_path, scene_version=2).path_fallback == "stuck"
+    assert BenchOptions(out_dir=tmp_path, scene_version=2).path_fallback == "blocked"
     assert BenchOptions(**est, place="gt", path_fallback="stuck").path_fallback == "stuck"
     # a waypoint behind with the intent ahead: the free path except with GT-PR
     assert BenchOptions(out_dir=tmp_path, scene_version=2).behind_waypoint == "path"

@@ -89,10 +89,10 @@ def test_min_gain_bounds_what_counts_as_a_way_round() -> None:
 def test_config_names_the_fallback_and_rejects_an_unknown_one(monkeypatch) -> None:
     for name in ("IR_SAFETY_PATH_FALLBACK", "IR_SAFETY_PATH_TOWARD"):
         monkeypatch.delenv(name, raising=False)
-    # by default the fallback is tried where the robot would turn on the spot, toward the intent
+    # by default the fallback is tried before the side search, toward the intent
     default = SafetyConfig()
-    assert (default.path_fallback, default.path_toward) == ("stuck", "intent")
-    assert SafetyLogic(default).refine_params.path_fallback == "stuck"
+    assert (default.path_fallback, default.path_toward) == ("blocked", "intent")
+    assert SafetyLogic(default).refine_params.path_fallback == "blocked"
     monkeypatch.setenv("IR_SAFETY_PATH_FALLBACK", "off")  # the paper's refinement alone
     monkeypatch.setenv("IR_SAFETY_PATH_REACH", "2.5")
     logic = SafetyLogic(SafetyConfig())
