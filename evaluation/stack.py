@@ -68,9 +68,11 @@ def behind_waypoint_deg(gt_perception: bool, scene_version: int) -> float:
     scenes), the range before it elsewhere (version-1 scenes: 6 of 9 Opposite-180 episodes of
     170-178 against 7 at 90; estimated perception with VLAD-PR: SR +2.1 [-2.8, +6.9], SPL +2.0
     [-1.4, +5.7] over 900-935, no interval excluding 0)."""
-    if gt_perception and scene_version >= 2:
-        return BEHIND_WAYPOINT_DEG
-    return BEHIND_WAYPOINT_DEG_BEFORE
+    return (
+        BEHIND_WAYPOINT_DEG
+        if _chosen_here(gt_perception, scene_version)
+        else BEHIND_WAYPOINT_DEG_BEFORE
+    )
 
 
 def path_fallback(gt_perception: bool, scene_version: int) -> str:
@@ -78,9 +80,13 @@ def path_fallback(gt_perception: bool, scene_version: int) -> str:
     layer's default where it was chosen (before the side search; GT perception, version-2
     scenes), the one before it elsewhere (only where the robot would turn on the spot: the
     version-1 tables and the estimated-perception VLAD-PR row were made with it)."""
-    if gt_perception and scene_version >= 2:
-        return PATH_FALLBACK
-    return PATH_FALLBACK_BEFORE
+    return PATH_FALLBACK if _chosen_here(gt_perception, scene_version) else PATH_FALLBACK_BEFORE
+
+
+def _chosen_here(gt_perception: bool, scene_version: int) -> bool:
+    """Whether a run is in the regime the safety layer's newer defaults were chosen in (GT
+    perception, version-2 scenes); elsewhere a lock-step run keeps the settings before them."""
+    return gt_perception and scene_version >= 2
 
 
 def default_localizer(scene_version: int) -> str:
